@@ -1,0 +1,79 @@
+"""Adapter from a CARL classic-control env to :class:`ContextualEnv`.
+
+CARL builds and updates the simulator (``carl.envs``); ctxtree chooses the context itself (a
+seeded draw; CARL's default round-robin selector would move vectorised copies in lockstep and
+its RandomSelector uses the unseeded global numpy RNG) and pins it in CARL through
+``context_id`` with a StaticSelector. Only simulator parameters are handed to CARL: dummy
+features never reach it.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from ctxtree.contexts import ContextSet
+from ctxtree.envs.base import OBS, ContextualEnv
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # carl initialises pygame's display at import
+
+# carl warns about every optional suite it does not find, with its own "once" filter that
+# overrides the caller's; mute the warning display for the duration of the import only.
+_show, warnings.showwarning = warnings.showwarning, lambda *args, **kwargs: None
+try:
+    from carl.envs import CARLAcrobot, CARLCartPole, CARLPendulum
+finally:
+    warnings.showwarning = _show
+from carl.context.selection import StaticSelector  # noqa: E402
+from carl.envs.carl_env import CARLEnv  # noqa: E402
+
+__all__ = ["CARLAcrobot", "CARLCartPole", "CARLPendulum", "CarlContextualEnv", "carl_contexts"]
+
+
+def carl_contexts(contexts: ContextSet) -> dict[int, dict[str, float]]:
+    """The context set as CARL's ``{index: {param: value}}`` (simulator parameters only)."""
+    return {row: contexts.params_of(row) for row in range(len(contexts))}
+
+
+class CarlContextualEnv(ContextualEnv):
+    """A CARL env family; subclasses name the CARL class and the gymnasium id."""
+
+    carl_class: ClassVar[type[CARLEnv]]
+    env_id: ClassVar[str]
+
+    def __init__(self, *, contexts: ContextSet, max_episode_steps: int | None = None) -> None:
+        base = gym.make(self.env_id, max_episode_steps=max_episode_steps, disable_env_checker=True)
+        first = next(iter(contexts.params), None)
+        self.carl = self.carl_class(
+            env=base,
+            contexts=carl_contexts(contexts),
+            obs_context_features=[first] if first else [],
+            obs_context_as_dict=False,
+            context_selector=StaticSelector,
+        )
+        super().__init__(contexts=contexts, max_episode_steps=max_episode_steps)
+
+    def _base_observation_space(self) -> gym.spaces.Space:
+        return self.carl.base_observation_space
+
+    def _base_action_space(self) -> gym.spaces.Space:
+        return self.carl.action_space
+
+    def _reset_base(self, row: int, seed: int | None) -> np.ndarray:
+        if self.carl.context_id != row:
+            self.carl.context_id = row  # CARL applies the context to the simulator
+        obs, _ = self.carl.reset(seed=seed)
+        return obs[OBS]
+
+    def _step_base(self, action: Any) -> tuple[np.ndarray, float, bool, bool]:
+        obs, reward, terminated, truncated, _ = self.carl.step(action)
+        return obs[OBS], float(reward), terminated, truncated
+
+    @property
+    def simulator(self) -> gym.Env:
+        """The unwrapped gymnasium simulator (for tests and inspection)."""
+        return self.carl.env.unwrapped

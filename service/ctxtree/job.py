@@ -1,0 +1,43 @@
+"""Loading a job: YAML (safe_load only) -> schemas -> cross-field checks, or a ConfigError."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+from ctxtree.config import ConfigError, JobConfig, first_error, reject_non_finite
+from ctxtree.contexts import check_contexts
+
+
+def parse_job(data: Any) -> JobConfig:
+    """Validate an already-loaded YAML document into a JobConfig and run the cross-field checks.
+
+    Raises:
+        ConfigError: on the first problem found, naming its field path and value.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("<root>", type(data).__name__, "a job file must be a YAML mapping")
+    reject_non_finite(data, "")
+    try:
+        job = JobConfig.model_validate(data)
+    except ValidationError as err:
+        raise first_error(err) from None
+    check_contexts(job)
+    return job
+
+
+def load_job(path: str | Path) -> JobConfig:
+    """Read a job YAML file and validate it; see :func:`parse_job`."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError("<file>", str(path), f"cannot read job file: {err.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError("<file>", str(path), f"not valid YAML: {err}") from None
+    return parse_job(data)

@@ -1,0 +1,47 @@
+"""Human-readable one-screen summaries of a job (what ``ctxtree validate`` prints)."""
+
+from __future__ import annotations
+
+from ctxtree.config import JobConfig, RangeSpec
+
+
+def _dist(spec: RangeSpec) -> str:
+    first, last = spec.ids
+    if spec.dist == "normal":
+        law = f"N({spec.mean:g}, {spec.std:g})"
+    elif spec.dist == "uniform":
+        law = f"U({spec.low:g}, {spec.high:g})"
+    else:
+        law = f"{spec.value:g}"
+    return f"{first}-{last}: {law}"
+
+
+def job_summary(job: JobConfig) -> str:
+    """Job name, env, context features with their laws, transformations, groups, training."""
+    c, t = job.contexts, job.training
+    lines = [
+        f"job        {job.name}  (config hash {job.config_hash()})",
+        f"env        {job.env.family}"
+        + (f", max {job.env.max_episode_steps} steps" if job.env.max_episode_steps else ""),
+        f"contexts   N = {c.n}, seed {c.seed}, {len(c.features)} observed features",
+    ]
+    for f in c.features:
+        target = f" -> {f.target}" if f.target else ""
+        laws = "; ".join(_dist(r) for r in f.ranges)
+        lines.append(f"  {f.name:<14} {f.kind:<14}{target:<18} {laws}")
+    for tr in c.transformations:
+        combo = " ".join(f"{coef:+g}*{name}" for name, coef in tr.terms.items())
+        lines.append(f"  {tr.param} = {tr.bias:g} {combo}")
+    for name, value in c.fixed.items():
+        lines.append(f"  {name} = {value:g} (fixed)")
+    if c.groups:
+        sizes: dict[str, int] = {}
+        for g in c.groups:
+            sizes[g.label] = sizes.get(g.label, 0) + g.ids[1] - g.ids[0] + 1
+        groups = ", ".join(f"{label} ({size})" for label, size in sizes.items())
+        lines.append(f"groups     {groups}")
+    lines.append(
+        f"training   {t.algorithm}, {t.env_steps} env steps per policy, critic {t.architecture},"
+        f" seed {t.seed}"
+    )
+    return "\n".join(lines)

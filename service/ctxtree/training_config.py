@@ -1,0 +1,88 @@
+"""The ``training`` section: which RLlib algorithm, its budget, shared and per-algorithm settings.
+
+Shared hyperparameters live in ``training.common``; ``training.ppo``, ``training.a2c`` and
+``training.appo`` override them for that algorithm only, so one job file compares all three.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Algorithm = Literal["ppo", "a2c", "appo"]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class ModelConfig(_Section):
+    """Network sizes shared by the F0 and F1 modules."""
+
+    hidden: list[int] = Field(default=[64, 64], min_length=1)
+    """Hidden layer widths of the actor, the F0 critic and each F1 tower."""
+    embedding_dim: int = Field(default=8, ge=1)
+    """q: size of the F1 embeddings phi_s(s) and phi_c(c)."""
+    activation: Literal["tanh", "relu"] = "tanh"
+    """Hidden activation."""
+
+
+class Hyperparameters(_Section):
+    """Hyperparameters every algorithm reads; each override section may replace any of them."""
+
+    lr: float | None = Field(default=None, gt=0)
+    """Adam learning rate."""
+    gamma: float | None = Field(default=None, gt=0, le=1)
+    """Discount factor."""
+    lambda_: float | None = Field(default=None, ge=0, le=1, alias="lambda")
+    """GAE lambda (PPO, A2C) / V-trace lambda (APPO)."""
+    train_batch_size: int | None = Field(default=None, ge=1)
+    """Env steps per training iteration."""
+    minibatch_size: int | None = Field(default=None, ge=1)
+    """SGD minibatch size (PPO, APPO)."""
+    num_epochs: int | None = Field(default=None, ge=1)
+    """SGD passes over each batch (PPO, APPO; A2C always does one step)."""
+    entropy_coeff: float | None = Field(default=None, ge=0)
+    """Entropy bonus coefficient."""
+    vf_loss_coeff: float | None = Field(default=None, ge=0)
+    """Value-loss coefficient."""
+    grad_clip: float | None = Field(default=None, gt=0)
+    """Per-tensor gradient-norm clip (per tensor, so the critic's large value-loss gradients on
+    Pendulum-scale returns cannot shrink the actor's step, as a global-norm clip would)."""
+    clip_param: float | None = Field(default=None, gt=0)
+    """Policy ratio clip (PPO, APPO)."""
+    vf_clip_param: float | None = Field(default=None, gt=0)
+    """PPO value clip on the squared error; the default is effectively off (1e6): returns of
+    -1000 (Pendulum) would otherwise be clamped to a constant, gradient-free loss."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True
+    )
+
+
+class TrainingConfig(_Section):
+    """How every policy of the job is trained."""
+
+    algorithm: Algorithm = "ppo"
+    """RLlib algorithm: ppo, a2c (ctxtree's own, on the new API stack) or appo."""
+    env_steps: int = Field(default=20_000, ge=1)
+    """Budget per policy in env steps (training stops at the first iteration reaching it)."""
+    seed: int = 0
+    """Training seed (RLlib config.debugging(seed=...)); see README for what still varies."""
+    num_env_runners: int = Field(default=0, ge=0)
+    """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
+    num_envs_per_env_runner: int = Field(default=4, ge=1)
+    """Vectorised env copies per runner (each seeded differently)."""
+    architecture: Literal["f0", "f1"] = "f1"
+    """Critic architecture: f1 = phi_s(s)^T phi_c(c) (Algorithm 1), f0 = MLP on concat."""
+    model: ModelConfig = ModelConfig()
+    """Network sizes."""
+    common: Hyperparameters = Hyperparameters()
+    """Shared hyperparameters (unset fields take the env family's defaults)."""
+    ppo: Hyperparameters = Hyperparameters()
+    """Overrides for PPO."""
+    a2c: Hyperparameters = Hyperparameters()
+    """Overrides for A2C."""
+    appo: Hyperparameters = Hyperparameters()
+    """Overrides for APPO."""

@@ -1,0 +1,37 @@
+"""Shared fixtures: jobs built in memory, and the repository's job files."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+
+ROOT = Path(__file__).resolve().parents[1]
+JOBS = ROOT / "jobs"
+
+
+def feature(name: str, kind: str = "effective", n: int = 10, **law: Any) -> dict[str, Any]:
+    """A feature dict with one range covering ids 0..n-1 (constant 1.0 unless told)."""
+    law = law or {"dist": "constant", "value": 1.0}
+    return {"name": name, "kind": kind, "ranges": [{"ids": [0, n - 1], **law}]}
+
+
+def job_dict(family: str = "pendulum", n: int = 10, features: list | None = None, **extra: Any):
+    """A minimal valid job document for ``family``."""
+    data: dict[str, Any] = {
+        "name": "t",
+        "env": {"family": family},
+        "contexts": {"n": n, "seed": 0, "features": features or [feature("g", n=n)]},
+    }
+    data["contexts"].update(extra)
+    return data
+
+
+@pytest.fixture
+def jobs_dir() -> Path:
+    return JOBS

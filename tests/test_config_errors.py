@@ -1,0 +1,162 @@
+"""Bad input: exit code 2 and a message naming the field, before anything runs."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from ctxtree.cli import main
+
+from conftest import JOBS, feature, job_dict
+
+
+def _run(tmp_path, data, capsys) -> str:
+    path = tmp_path / "job.yaml"
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    assert main(["validate", str(path)]) == 2
+    return capsys.readouterr().err
+
+
+def _pend() -> dict:
+    return yaml.safe_load((JOBS / "dummy-pendulum.yaml").read_text())
+
+
+def _set(data: dict, path: list, value) -> dict:
+    data = copy.deepcopy(data)
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return data
+
+
+CASES = {
+    "unknown top-level key": (_set(_pend(), ["learning_rate"], 1), "learning_rate"),
+    "unknown nested key": (
+        _set(_pend(), ["contexts", "features", 0, "mu"], 1),
+        "contexts.features[0].mu",
+    ),
+    "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
+    "unknown feature param": (
+        _set(_pend(), ["contexts", "features", 0, "name"], "gee"),
+        "contexts.features[0].param",
+    ),
+    "pendulum gravity misnomer": (
+        _set(_pend(), ["contexts", "features", 0, "name"], "gravity"),
+        "use 'g'",
+    ),
+    "nan": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 0, "mean"], float("nan")),
+        "contexts.features[0].ranges[0].mean",
+    ),
+    "inf": (
+        _set(_pend(), ["contexts", "features", 1, "ranges", 0, "std"], float("inf")),
+        "contexts.features[1].ranges[0].std",
+    ),
+    "negative std": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 0, "std"], -1.0),
+        "contexts.features[0].ranges[0]",
+    ),
+    "n < 1": (_set(_pend(), ["contexts", "n"], 0), "contexts.n"),
+    "overlapping ranges": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 1, "ids"], [90, 199]),
+        "contexts.features[0].ranges[1].ids",
+    ),
+    "gap in ranges": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 1, "ids"], [110, 199]),
+        "contexts.features[0].ranges",
+    ),
+    "range past n": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 1, "ids"], [100, 250]),
+        "contexts.features[0].ranges[1].ids",
+    ),
+    "groups with a gap": (
+        _set(_pend(), ["contexts", "groups", 1, "ids"], [120, 199]),
+        "contexts.groups",
+    ),
+    "negative gravity": (
+        _set(
+            _pend(),
+            ["contexts", "features", 0, "ranges", 0],
+            {"ids": [0, 99], "dist": "constant", "value": -3.0},
+        ),
+        "contexts.features[0]",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_bad_job_is_refused_naming_the_field(name, tmp_path, capsys):
+    data, needle = CASES[name]
+    err = _run(tmp_path, data, capsys)
+    assert needle in err, err
+
+
+@pytest.mark.parametrize(
+    ("family", "param", "value"),
+    [
+        ("cartpole", "masspole", -0.1),
+        ("cartpole", "length", -1.0),
+        ("pendulum", "m", -2.0),
+        ("acrobot", "LINK_MASS_1", 0.0),
+        ("asset_allocation", "buy_1", 1.0),
+        ("asset_allocation", "sell_2", -0.01),
+    ],
+)
+def test_non_physical_values_are_refused(family, param, value, tmp_path, capsys):
+    data = job_dict(family, features=[feature(param, dist="constant", value=value)])
+    err = _run(tmp_path, data, capsys)
+    assert "contexts.features[0]" in err and param in err and repr(value) in err, err
+
+
+def test_transformation_must_name_transformation_features(tmp_path, capsys):
+    data = job_dict(
+        "pendulum",
+        features=[feature("a", "dummy")],
+        transformations=[{"param": "g", "terms": {"a": 1.0}}],
+    )
+    assert "contexts.transformations[0].terms" in _run(tmp_path, data, capsys)
+
+
+def test_parameter_set_twice_is_refused(tmp_path, capsys):
+    data = job_dict(
+        "pendulum",
+        features=[feature("g"), feature("c", "transformation")],
+        transformations=[{"param": "g", "terms": {"c": 1.0}}],
+    )
+    assert "already set" in _run(tmp_path, data, capsys)
+
+
+def test_yaml_is_never_evaluated(tmp_path, capsys):
+    text = "name: !!python/object/apply:os.system ['touch pwned']\n"
+    err = _run(tmp_path, text, capsys)
+    assert "not valid YAML" in err
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_not_a_mapping(tmp_path, capsys):
+    assert "mapping" in _run(tmp_path, "- 1\n- 2\n", capsys)
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nope.yaml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_exit_code_from_a_real_process(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(_set(_pend(), ["contexts", "n"], -5)))
+    out = tmp_path / "ctx.parquet"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ctxtree", "contexts", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "contexts.n" in proc.stderr and proc.stdout == ""
+    assert not out.exists()
