@@ -1,0 +1,173 @@
+"""Env steps/s of each contextual env vs its plain counterpart, single and 8 vectorised copies.
+
+Counterparts: CARL's own wrapper with the same contexts (the target: ctxtree's contextual
+wrapper costs at most 15% over it), the plain gymnasium env, and for asset allocation the raw
+OR-Gym env. Repeats are interleaved (every implementation once per round) and reported as
+min/median of steps/s.
+
+    python bench/envs.py [--steps 4000] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from common import write_result  # noqa: E402
+
+from ctxtree.contexts import sample_contexts  # noqa: E402
+from ctxtree.envs import env_config, make_env  # noqa: E402
+from ctxtree.envs.carl_family import (  # noqa: E402
+    CARLAcrobot,
+    CARLCartPole,
+    CARLPendulum,
+    carl_contexts,
+)
+from ctxtree.job import load_job  # noqa: E402
+
+JOBS = Path(__file__).resolve().parents[1] / "jobs"
+CARL = {
+    "pendulum": (CARLPendulum, "Pendulum-v1", "dummy-pendulum"),
+    "cartpole": (CARLCartPole, "CartPole-v1", "dummy-cartpole"),
+    "acrobot": (CARLAcrobot, "Acrobot-v1", "dummy-acrobot"),
+}
+TARGET_OVERHEAD = 0.15
+
+
+def _job_contexts(job: str):
+    cfg = load_job(JOBS / f"{job}.yaml")
+    return cfg, sample_contexts(cfg.contexts)
+
+
+def makers(family: str) -> dict[str, Callable[[], gym.Env]]:
+    """Env constructors to compare for one family."""
+    if family == "asset_allocation":
+        from or_gym.envs.finance.portfolio_opt import PortfolioOptEnv
+
+        from ctxtree.envs.asset_allocation import PRICE_MEANS
+
+        cfg, cs = _job_contexts("contextual-asset-allocation")
+
+        def raw() -> gym.Env:
+            return _OldGymAdapter(PortfolioOptEnv(), PRICE_MEANS)
+
+        return {
+            "ctxtree": lambda: make_env(env_config(family=family, contexts=cs)),
+            "or_gym": raw,
+        }
+    carl_cls, env_id, job = CARL[family]
+    cfg, cs = _job_contexts(job)
+    steps = cfg.env.max_episode_steps
+    return {
+        "ctxtree": lambda: make_env(env_config(family=family, contexts=cs, max_episode_steps=steps)),
+        "carl": lambda: carl_cls(
+            env=gym.make(env_id, max_episode_steps=steps, disable_env_checker=True),
+            contexts=carl_contexts(cs),
+            obs_context_features=list(cs.params),
+            obs_context_as_dict=False,  # CARL's dict form cannot be vectorised by gymnasium
+        ),
+        "gymnasium": lambda: gym.make(env_id, max_episode_steps=steps, disable_env_checker=True),
+    }
+
+
+class _OldGymAdapter(gym.Env):
+    """The raw OR-Gym env with the same price trends, behind a minimal gymnasium facade."""
+
+    def __init__(self, sim, means) -> None:
+        self.sim = sim
+        sim.asset_price_means = means
+        sim.asset_price_var = np.full(means.shape, 0.5)
+        self.action_space = gym.spaces.Box(-2000, 2000, shape=(3,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(0, np.inf, shape=(7,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self.sim.seed(seed)
+        return np.asarray(self.sim.reset(), dtype=np.float32), {}
+
+    def step(self, action):
+        s, r, done, _ = self.sim.step(np.clip(action, -2000, 2000))
+        return np.asarray(s, dtype=np.float32), r, done, False, {}
+
+
+def time_single(make: Callable[[], gym.Env], steps: int) -> float:
+    """Steps/s of one env with pre-sampled random actions."""
+    env = make()
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def time_vector(make: Callable[[], gym.Env], steps: int, copies: int = 8) -> float:
+    """Env steps/s of ``copies`` envs in a SyncVectorEnv (autoreset)."""
+    venv = gym.vector.SyncVectorEnv([make] * copies)
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    batches = [venv.action_space.sample() for _ in range(steps // copies)]
+    start = time.perf_counter()
+    for a in batches:
+        venv.step(a)
+    return len(batches) * copies / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    families = ["pendulum", "cartpole", "acrobot", "asset_allocation"]
+    samples: dict[str, list[float]] = {}
+    for _ in range(args.repeats):
+        for family in families:
+            for impl, make in makers(family).items():
+                for mode, timer in (("single", time_single), ("vector8", time_vector)):
+                    key = f"{family}/{impl}/{mode}"
+                    samples.setdefault(key, []).append(timer(make, args.steps))
+    table = {
+        k: {"min": round(min(v), 1), "median": round(statistics.median(v), 1)}
+        for k, v in samples.items()
+    }
+    overhead = {}
+    for family in CARL:
+        for mode in ("single", "vector8"):
+            ours = table[f"{family}/ctxtree/{mode}"]["median"]
+            carl = table[f"{family}/carl/{mode}"]["median"]
+            overhead[f"{family}/{mode}"] = round(carl / ours - 1.0, 4)
+    worst = max(overhead.values())
+    for key, row in table.items():
+        print(f"{key:<36} median {row['median']:>10.1f} steps/s   min {row['min']:>10.1f}")
+    for key, value in overhead.items():
+        print(f"overhead vs CARL {key:<20} {100 * value:+.1f}%")
+    path = write_result(
+        name="envs",
+        metric="worst contextual-wrapper time overhead vs CARL's own wrapper (median steps/s)",
+        value=round(100 * worst, 2),
+        unit="%",
+        target=f"<= {100 * TARGET_OVERHEAD:.0f}%",
+        passed=worst <= TARGET_OVERHEAD,
+        details={
+            "steps_per_repeat": args.steps,
+            "repeats": args.repeats,
+            "steps_per_s": table,
+            "overhead_vs_carl": overhead,
+        },
+    )
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
