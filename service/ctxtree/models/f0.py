@@ -1,0 +1,26 @@
+"""F0 (paper Figure 1): actor and critic are MLPs on concat(state, context)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from ctxtree.models.contextual_module import ContextualModule
+from ctxtree.models.networks import mlp
+
+
+class F0Module(ContextualModule):
+    """pi_base / pi_direct-cluster module: V(s, c) = MLP([s, c])."""
+
+    def _build_critic(self) -> None:
+        self.critic = mlp(self.obs_dim + self.ctx_dim, self.hidden, 1, activation=self.activation)
+
+    def critic_attributes(self) -> list[str]:
+        return ["critic"]
+
+    def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> torch.Tensor:
+        """V(s, c) for every row of the batch (ValueFunctionAPI)."""
+        del embeddings  # F0 shares nothing between actor and critic
+        state, context = self._inputs(batch)
+        return self.critic(torch.cat([state, context], dim=-1)).squeeze(-1)

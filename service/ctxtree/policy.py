@@ -1,0 +1,81 @@
+"""A trained F0/F1 module as a plain, batched, greedy policy: no Ray, no env runner.
+
+Reproduces what RLlib's env runner does with ``explore=False``: forward_inference, the
+deterministic action distribution (argmax / Gaussian mean), and for Box actions RLlib's
+unsquashing from [-1, 1] to the action space (``normalize_actions=True``, RLlib's default).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.rl_module import RLModule
+from ray.rllib.utils.spaces.space_utils import unsquash_action
+
+from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
+
+MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
+
+
+def module_path(algorithm_checkpoint: str | Path) -> Path:
+    """Where an Algorithm checkpoint keeps its (single) RLModule."""
+    return Path(algorithm_checkpoint) / MODULE_SUBPATH
+
+
+def load_module(path: str | Path) -> RLModule:
+    """Restore an RLModule from an Algorithm checkpoint dir or a module dir (no Ray needed)."""
+    path = Path(path)
+    if (path / MODULE_SUBPATH).exists():
+        path = path / MODULE_SUBPATH
+    return RLModule.from_checkpoint(path)
+
+
+class GreedyPolicy:
+    """Deterministic actions of a contextual RLModule for batches of (state, context)."""
+
+    def __init__(self, module: RLModule) -> None:
+        self.module = module
+        self.action_space: gym.Space = module.action_space
+        self._dist = module.get_inference_action_dist_cls()
+        module.eval()
+
+    @classmethod
+    def load(cls, path: str | Path) -> GreedyPolicy:
+        """From an Algorithm checkpoint dir or a module dir."""
+        return cls(load_module(path))
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray:
+        """Greedy actions for a batch: ``obs`` (B x state...) and ``context`` (B x d)."""
+        batch = {
+            Columns.OBS: {
+                OBS: torch.as_tensor(np.asarray(obs, dtype=np.float32)),
+                CONTEXT: torch.as_tensor(np.asarray(context, dtype=np.float32)),
+            }
+        }
+        out = self.module.forward_inference(batch)
+        dist = self._dist.from_logits(out[Columns.ACTION_DIST_INPUTS]).to_deterministic()
+        actions = dist.sample().numpy()
+        if isinstance(self.action_space, gym.spaces.Box):
+            actions = np.stack([unsquash_action(a, self.action_space) for a in actions])
+        return actions
+
+
+def greedy_returns(
+    policy: GreedyPolicy, env: ContextualEnv, *, episodes: int, seed: int
+) -> np.ndarray:
+    """Undiscounted returns of ``episodes`` greedy episodes, the first reset seeded."""
+    returns = np.zeros(episodes)
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        done = False
+        while not done:
+            action = policy.act(obs[OBS][None], obs[CONTEXT][None])[0]
+            obs, reward, terminated, truncated, _ = env.step(action)
+            returns[i] += reward
+            done = terminated or truncated
+    return returns

@@ -1,0 +1,286 @@
+"""One policy: the RLlib AlgorithmConfig a job asks for, and the training loop with its budget.
+
+``build_algorithm_config`` turns the job's ``training`` section (plus the env family's
+defaults) into a PPO, APPO or A2C config with the F0 or F1 module; ``train_policy`` runs it
+until the env-step budget is spent, reporting progress, and fails loudly when an iteration
+samples nothing (e.g. APPO asking for more CPUs than exist).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from ray.rllib.algorithms.algorithm import Algorithm
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+from ray.rllib.algorithms.appo import APPOConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.utils.metrics import (
+    ALL_MODULES,
+    ENV_RUNNER_RESULTS,
+    EPISODE_RETURN_MEAN,
+    LEARNER_RESULTS,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    NUM_MODULE_STEPS_TRAINED_LIFETIME,
+)
+
+from ctxtree.config import JobConfig
+from ctxtree.contexts import ContextSet
+from ctxtree.envs import env_config, register_envs
+from ctxtree.models.a2c import A2CConfig
+from ctxtree.models.f0 import F0Module
+from ctxtree.models.f1 import F1Module
+from ctxtree.training_config import Algorithm as AlgorithmName
+from ctxtree.training_config import Hyperparameters, TrainingConfig
+
+ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
+    "ppo": PPOConfig,
+    "a2c": A2CConfig,
+    "appo": APPOConfig,
+}
+MODULES = {"f0": F0Module, "f1": F1Module}
+NO_VF_CLIP = 1e6
+
+# Defaults, most general first: (family or "*", algorithm or "*") -> hyperparameters.
+# Later entries win; the job's training.common and training.<algorithm> win over all.
+DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
+    ("*", "*"): {
+        "lr": 3e-4,
+        "gamma": 0.99,
+        "lambda_": 0.95,
+        "train_batch_size": 2000,
+        "minibatch_size": 128,
+        "num_epochs": 10,
+        "entropy_coeff": 0.0,
+        "vf_loss_coeff": 0.5,
+        "grad_clip": 0.5,
+        "clip_param": 0.2,
+        "vf_clip_param": NO_VF_CLIP,
+    },
+    # A2C: small synchronous batches, many single steps (measured on dummy-cartpole: 30k steps
+    # reach 60-200 over 3 seeds, F0 and F1; 7e-4 / 500-step batches stayed near 35).
+    ("*", "a2c"): {"lr": 2e-3, "train_batch_size": 128, "grad_clip": 10.0},
+    # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
+    ("*", "appo"): {"lr": 2e-3, "lambda_": 1.0, "num_epochs": 1, "train_batch_size": 500},
+    ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 64, "num_epochs": 6},
+    ("toy", "*"): {"gamma": 0.9, "train_batch_size": 1000},
+    ("asset_allocation", "*"): {"gamma": 1.0, "lambda_": 1.0},
+}
+# Per-dimension divisors of the raw state (cash ~1000, prices ~10, holdings ~100).
+OBS_SCALE = {"asset_allocation": [1000.0, 10.0, 10.0, 10.0, 100.0, 100.0, 100.0]}
+
+
+class NoSamplesError(RuntimeError):
+    """Iterations sample or train nothing (RLlib would otherwise go on returning empty results)."""
+
+
+def resolve_hyperparameters(training: TrainingConfig, family: str) -> dict[str, float]:
+    """The hyperparameters one algorithm gets for one env family, defaults filled in."""
+    algo = training.algorithm
+    out: dict[str, float] = {}
+    for key in (("*", "*"), ("*", algo), (family, "*"), (family, algo)):
+        out.update(DEFAULTS.get(key, {}))
+    override: Hyperparameters = getattr(training, algo)
+    for section in (training.common, override):
+        out.update({k: v for k, v in section.model_dump().items() if v is not None})
+    if algo == "a2c":
+        out.update(num_epochs=1, minibatch_size=None)
+    return out
+
+
+def module_spec(
+    *, architecture: str, contexts: ContextSet, training: TrainingConfig, family: str
+) -> RLModuleSpec:
+    """The F0/F1 RLModuleSpec, with the node's context statistics in its model config."""
+    observed = contexts.observed.astype(np.float64)
+    return RLModuleSpec(
+        module_class=MODULES[architecture],
+        model_config={
+            "hidden": list(training.model.hidden),
+            "activation": training.model.activation,
+            "embedding_dim": training.model.embedding_dim,
+            "context_mean": observed.mean(axis=0).tolist(),
+            "context_std": observed.std(axis=0).tolist(),
+            "obs_scale": OBS_SCALE.get(family),
+        },
+    )
+
+
+def build_algorithm_config(
+    *,
+    job: JobConfig,
+    contexts: ContextSet,
+    architecture: str | None = None,
+    algorithm: AlgorithmName | None = None,
+    seed: int | None = None,
+) -> AlgorithmConfig:
+    """RLlib config training one policy of ``job`` on ``contexts``.
+
+    Args:
+        architecture: "f0" or "f1"; default: the job's ``training.architecture``.
+        algorithm: overrides ``training.algorithm`` (to compare algorithms from one job).
+        seed: overrides ``training.seed``.
+    """
+    training = job.training
+    if algorithm is not None:
+        training = training.model_copy(update={"algorithm": algorithm})
+    hyper = resolve_hyperparameters(training, job.env.family)
+    cfg = ALGORITHM_CONFIGS[training.algorithm]()
+    cfg = (
+        cfg.environment(
+            register_envs(),
+            env_config=env_config(
+                family=job.env.family,
+                contexts=contexts,
+                max_episode_steps=job.env.max_episode_steps,
+            ),
+        )
+        .env_runners(
+            num_env_runners=training.num_env_runners,
+            num_envs_per_env_runner=training.num_envs_per_env_runner,
+            rollout_fragment_length="auto",
+        )
+        .learners(num_learners=0)
+        .rl_module(
+            rl_module_spec=module_spec(
+                architecture=architecture or training.architecture,
+                contexts=contexts,
+                training=training,
+                family=job.env.family,
+            )
+        )
+        .debugging(seed=training.seed if seed is None else seed, log_level="ERROR")
+        .reporting(metrics_num_episodes_for_smoothing=20)
+    )
+    common = {
+        k: hyper[k]
+        for k in (
+            "lr",
+            "gamma",
+            "lambda_",
+            "train_batch_size",
+            "entropy_coeff",
+            "vf_loss_coeff",
+            "grad_clip",
+        )
+    }
+    cfg.training(grad_clip_by="norm", **common)
+    if training.algorithm in ("ppo", "a2c"):
+        cfg.training(
+            num_epochs=hyper["num_epochs"],
+            minibatch_size=hyper["minibatch_size"],
+            clip_param=hyper["clip_param"],
+            vf_clip_param=hyper["vf_clip_param"],
+            use_kl_loss=False,
+        )
+    else:  # APPO on a small machine: local learner, no aggregator actors (see README)
+        cfg.learners(num_aggregator_actors_per_learner=0)
+        cfg.reporting(min_time_s_per_iteration=1)  # IMPALA's default of 10 s hides progress
+        cfg.training(
+            clip_param=hyper["clip_param"],
+            num_epochs=hyper["num_epochs"],
+            minibatch_size=None,
+            use_kl_loss=False,
+        )
+    return cfg
+
+
+@dataclass
+class TrainResult:
+    """What a training run spent and reached."""
+
+    env_steps: int
+    iterations: int
+    wall_s: float
+    return_mean: float
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+ProgressFn = Callable[[dict[str, float]], None]
+
+
+def env_steps_of(result: dict[str, Any]) -> int:
+    """Lifetime env steps sampled, from an RLlib result dict."""
+    return int(result.get(ENV_RUNNER_RESULTS, {}).get(NUM_ENV_STEPS_SAMPLED_LIFETIME, 0) or 0)
+
+
+def return_of(result: dict[str, Any]) -> float:
+    """Smoothed episode return mean (NaN before the first finished episode)."""
+    value = result.get(ENV_RUNNER_RESULTS, {}).get(EPISODE_RETURN_MEAN, math.nan)
+    return float(value) if value is not None else math.nan
+
+
+def trained_steps_of(result: dict[str, Any]) -> int:
+    """Lifetime module steps the learner trained on, from an RLlib result dict."""
+    learners = result.get(LEARNER_RESULTS, {}).get(ALL_MODULES, {})
+    return int(learners.get(NUM_MODULE_STEPS_TRAINED_LIFETIME, 0) or 0)
+
+
+def train_policy(
+    algo: Algorithm,
+    *,
+    env_steps: int,
+    progress: ProgressFn | None = None,
+    max_idle_iterations: int = 3,
+) -> TrainResult:
+    """Call ``algo.train()`` until ``env_steps`` have been sampled.
+
+    Raises:
+        NoSamplesError: when ``max_idle_iterations`` iterations in a row sample no env steps,
+            or train on none (e.g. a dead APPO learner thread, aggregator actors waiting
+            for CPUs that do not exist).
+    """
+    start = time.perf_counter()
+    history: list[dict[str, float]] = []
+    steps = trained = idle = 0
+    while steps < env_steps:
+        result = algo.train()
+        new_steps, new_trained = env_steps_of(result), trained_steps_of(result)
+        idle = idle + 1 if (new_steps <= steps or new_trained <= trained) else 0
+        if idle >= max_idle_iterations:
+            raise NoSamplesError(
+                f"{idle} training iterations in a row sampled or trained nothing (at {steps} "
+                f"env steps sampled, {trained} trained): the env runners or the learner are "
+                "not working (too few CPUs for the requested actors?)"
+            )
+        steps, trained = new_steps, new_trained
+        row = {
+            "iteration": float(len(history) + 1),
+            "env_steps": float(steps),
+            "return_mean": return_of(result),
+            "wall_s": time.perf_counter() - start,
+        }
+        history.append(row)
+        if progress is not None:
+            progress(row)
+    return TrainResult(
+        env_steps=steps,
+        iterations=len(history),
+        wall_s=time.perf_counter() - start,
+        return_mean=last_finite_return(history),
+        history=history,
+    )
+
+
+def last_finite_return(history: list[dict[str, float]]) -> float:
+    """The latest reported return (iterations that finish no episode report NaN)."""
+    for row in reversed(history):
+        if math.isfinite(row["return_mean"]):
+            return row["return_mean"]
+    return math.nan
+
+
+def learner_embeddings(algo: Algorithm, contexts: np.ndarray) -> np.ndarray:
+    """phi_c(contexts) from the learner's (full, trained) F1 module of a live Algorithm."""
+
+    def embed(learner: Any) -> np.ndarray:
+        return learner.module[DEFAULT_MODULE_ID].unwrapped().context_embeddings(contexts)
+
+    results = [r.get() for r in algo.learner_group.foreach_learner(embed)]
+    return results[0]
