@@ -35,3 +35,18 @@ def job_dict(family: str = "pendulum", n: int = 10, features: list | None = None
 @pytest.fixture
 def jobs_dir() -> Path:
     return JOBS
+
+
+@pytest.fixture(scope="session")
+def ray_local():
+    """A plain local Ray with 2 CPUs for the whole session (what `ctxtree` starts by default)."""
+    import ray
+
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}},
+    )
+    yield ray
+    ray.shutdown()

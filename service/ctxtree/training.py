@@ -46,6 +46,7 @@ ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
 }
 MODULES = {"f0": F0Module, "f1": F1Module}
 NO_VF_CLIP = 1e6
+EVALUATE_ONLY_ON_REQUEST = 10**9
 
 # Defaults, most general first: (family or "*", algorithm or "*") -> hyperparameters.
 # Later entries win; the job's training.common and training.<algorithm> win over all.
@@ -157,6 +158,18 @@ def build_algorithm_config(
         )
         .debugging(seed=training.seed if seed is None else seed, log_level="ERROR")
         .reporting(metrics_num_episodes_for_smoothing=20)
+        .evaluation(  # algo.evaluate(): greedy episodes in the driver's process, one env
+            # at a time: with several vectorised copies, "the first N finished episodes"
+            # over-represents short episodes (measured: 152 vs 190 on dummy-cartpole).
+            evaluation_num_env_runners=0,
+            # RLlib only builds a separate (greedy) eval runner when an interval is set;
+            # without one, evaluate() silently samples the *training* runner, exploring.
+            # An interval that is never reached builds it without evaluating during train().
+            evaluation_interval=EVALUATE_ONLY_ON_REQUEST,
+            evaluation_duration=20,
+            evaluation_duration_unit="episodes",
+            evaluation_config=AlgorithmConfig.overrides(explore=False, num_envs_per_env_runner=1),
+        )
     )
     common = {
         k: hyper[k]
