@@ -19,13 +19,14 @@ from conftest import JOBS
 
 
 def _config(ray_local, algorithm: str = "a2c"):
+    """The dummy-cartpole job, its contexts and an algorithm config (Ray must be up)."""
     job = load_job(JOBS / "dummy-cartpole.yaml")
     contexts = sample_contexts(job.contexts)
     return job, contexts, build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm)
 
 
 def test_a2c_loss_is_the_textbook_loss(ray_local):
-    job, contexts, config = _config(ray_local)
+    _, contexts, config = _config(ray_local)
     env = make_env(env_config(family="cartpole", contexts=contexts))
     learner = config.build_learner(env=env)
     module = learner.module[DEFAULT_MODULE_ID].unwrapped()
