@@ -15,6 +15,8 @@ setup:
 demo: setup
 	$(PY) -m ctxtree validate jobs/demo-toy.yaml
 	$(PY) -m ctxtree contexts jobs/demo-toy.yaml --out runs/demo-toy/contexts.parquet
+	rm -rf runs/demo-toy/policy
+	$(PY) -m ctxtree train jobs/demo-toy.yaml --out runs/demo-toy/policy
 
 lint: setup
 	.venv/bin/ruff check service tests bench

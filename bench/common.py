@@ -14,7 +14,13 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def write_result(
-    *, name: str, metric: str, value: float, unit: str, target: str, passed: bool,
+    *,
+    name: str,
+    metric: str,
+    value: float,
+    unit: str,
+    target: str,
+    passed: bool,
     details: dict[str, Any],
 ) -> Path:
     """Write ``bench/results/<name>.json`` in the project's benchmark record format."""

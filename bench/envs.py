@@ -19,19 +19,20 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
-from common import write_result  # noqa: E402
+import gymnasium as gym
+import numpy as np
 
-from ctxtree.contexts import sample_contexts  # noqa: E402
-from ctxtree.envs import env_config, make_env  # noqa: E402
-from ctxtree.envs.carl_family import (  # noqa: E402
+from ctxtree.contexts import sample_contexts
+from ctxtree.envs import env_config, make_env
+from ctxtree.envs.carl_family import (
     CARLAcrobot,
     CARLCartPole,
     CARLPendulum,
     carl_contexts,
 )
-from ctxtree.job import load_job  # noqa: E402
+from ctxtree.job import load_job
+
+from common import write_result
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 CARL = {
@@ -67,7 +68,9 @@ def makers(family: str) -> dict[str, Callable[[], gym.Env]]:
     cfg, cs = _job_contexts(job)
     steps = cfg.env.max_episode_steps
     return {
-        "ctxtree": lambda: make_env(env_config(family=family, contexts=cs, max_episode_steps=steps)),
+        "ctxtree": lambda: make_env(
+            env_config(family=family, contexts=cs, max_episode_steps=steps)
+        ),
         "carl": lambda: carl_cls(
             env=gym.make(env_id, max_episode_steps=steps, disable_env_checker=True),
             contexts=carl_contexts(cs),

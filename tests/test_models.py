@@ -56,6 +56,19 @@ def test_f1_value_is_the_inner_product_of_the_towers():
     assert module.phi_c(context).shape == (64, q)
 
 
+def test_two_towers_are_independent_mlps():
+    module, env, _ = _setup("dummy-pendulum", "f1")
+    state, context = module._inputs(_batch(env, n=16))
+    both_s, both_c = module.towers.both(state, context)
+    torch.testing.assert_close(both_s, module.phi_s(state))
+    torch.testing.assert_close(both_c, module.phi_c(context))
+    context = context.clone().requires_grad_(True)
+    module.phi_s(state).sum().backward()
+    assert context.grad is None  # phi_s never sees the context
+    grads = [w.grad[0, module.obs_dim :] for w in module.towers.weights[:1]]
+    assert all(float(g.abs().sum()) == 0.0 for g in grads)  # padded inputs get no gradient
+
+
 def test_context_standardisation_uses_the_node_statistics():
     module, _, cs = _setup("dummy-pendulum", "f1")
     mean, std = cs.observed.mean(0), cs.observed.std(0)
@@ -103,8 +116,8 @@ def test_value_metric_distances_are_mean_squared_value_differences():
 def test_inference_only_module_carries_no_critic():
     full, _, _ = _setup("dummy-cartpole", "f1")
     lean, _, cs = _setup("dummy-cartpole", "f1", inference_only=True)
-    assert set(full.get_non_inference_attributes()) >= {"phi_s", "phi_c"}
-    assert not hasattr(lean, "phi_c") and not hasattr(lean, "phi_s")
+    assert set(full.get_non_inference_attributes()) >= {"towers", "_target_actor"}
+    assert not hasattr(lean, "towers")
     assert sum(p.numel() for p in lean.parameters()) < sum(p.numel() for p in full.parameters())
     with pytest.raises(RuntimeError, match="inference-only"):
         lean.context_embeddings(cs.observed)

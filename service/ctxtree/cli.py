@@ -1,4 +1,4 @@
-"""The ``ctxtree`` command: validate a job, write its context set, train a policy.
+"""The ``ctxtree`` command: validate a job, write its context set, train one policy.
 
 Exit codes: 0 done, 1 the job failed (everything it produced is stored), 2 bad input (nothing
 started). Results go to stdout; logs and errors go to stderr.
@@ -7,6 +7,7 @@ started). Results go to stdout; logs and errors go to stderr.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Callable, Sequence
 
@@ -35,6 +36,25 @@ def _cmd_contexts(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from ctxtree.job import load_job
+    from ctxtree.single_policy import TrainRequest, train_single_policy
+
+    job = load_job(args.job)
+    request = TrainRequest(
+        job=job,
+        out=args.out,
+        algorithm=args.algorithm,
+        architecture=args.architecture,
+        env_steps=args.env_steps,
+        eval_episodes=args.eval_episodes,
+        address=args.address,
+    )
+    summary = train_single_policy(request)
+    print(summary.table())
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ctxtree", description="Contextual RL with value-embedding clustering on Ray."
@@ -47,12 +67,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("job", help="job YAML file")
     p.add_argument("--out", required=True, help="output Parquet file")
     p.set_defaults(func=_cmd_contexts)
+    p = sub.add_parser("train", help="train one contextual policy on all of a job's contexts")
+    p.add_argument("job", help="job YAML file")
+    p.add_argument("--out", required=True, help="output directory (checkpoint, history, ...)")
+    p.add_argument("--algorithm", choices=["ppo", "a2c", "appo"], help="override the job's")
+    p.add_argument("--architecture", choices=["f0", "f1"], help="critic; default: the job's")
+    p.add_argument("--env-steps", type=int, help="budget; default: training.env_steps")
+    p.add_argument("--eval-episodes", type=int, default=50, help="greedy episodes at the end")
+    p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
+    p.set_defaults(func=_cmd_train)
     return parser
+
+
+def _quiet_libraries() -> None:
+    """Keep RLlib's per-build notices ("running on the new API stack") out of the logs."""
+    for name in ("ray.rllib", "ray.tune", "ray._private.worker"):
+        logging.getLogger(name).setLevel(logging.ERROR)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
     args = _parser().parse_args(argv)
+    _quiet_libraries()
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

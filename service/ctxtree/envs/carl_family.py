@@ -20,6 +20,8 @@ from ctxtree.contexts import ContextSet
 from ctxtree.envs.base import OBS, ContextualEnv
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # carl initialises pygame's display at import
+# ConfigSpace (under CARL) divides by a zero-width range for unbounded features on every reset.
+warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"ConfigSpace\.")
 
 # carl warns about every optional suite it does not find, with its own "once" filter that
 # overrides the caller's; mute the warning display for the duration of the import only.

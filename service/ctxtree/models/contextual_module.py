@@ -1,7 +1,9 @@
 """What F0 and F1 share: the Dict-observation actor on concat(state, context), target nets.
 
-Subclasses add a critic (``_build_critic``/``compute_values``). The actor is the paper's F0
-actor in both. ``model_config`` keys: ``hidden``, ``activation``, ``embedding_dim`` (F1),
+Subclasses add a critic (``_build_critic``, ``_values``). The actor is the paper's F0 actor
+in both. ``_forward_train`` computes the inputs once for actor and critic and hands the
+values to the loss under ``Columns.EMBEDDINGS`` (``compute_values`` returns them when
+given). ``model_config`` keys: ``hidden``, ``activation``, ``embedding_dim`` (F1),
 ``context_mean``/``context_std`` (statistics of the node's context set) and optionally
 ``obs_scale`` (per-dimension divisor of the state, for envs with large raw states).
 """
@@ -44,8 +46,8 @@ class ContextualModule(TorchRLModule, ValueFunctionAPI, TargetNetworkAPI, Infere
             cfg.get("context_mean", [0.0] * self.ctx_dim),
             cfg.get("context_std", [1.0] * self.ctx_dim),
         )
-        scale = cfg.get("obs_scale") or [1.0] * self.obs_dim
-        self.obs_norm = Standardize([0.0] * self.obs_dim, scale)
+        scale = cfg.get("obs_scale")
+        self.obs_norm = Standardize([0.0] * self.obs_dim, scale) if scale else torch.nn.Identity()
         self.actor = mlp(
             self.obs_dim + self.ctx_dim,
             self.hidden,
@@ -72,9 +74,30 @@ class ContextualModule(TorchRLModule, ValueFunctionAPI, TargetNetworkAPI, Infere
         state = self.obs_norm(obs[OBS].reshape(obs[OBS].shape[0], -1).float())
         return state, self.context_norm(obs[CONTEXT].float())
 
+    @abc.abstractmethod
+    def _values(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """V(s, c) of scaled states and standardised contexts."""
+
     def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
         state, context = self._inputs(batch)
         return {Columns.ACTION_DIST_INPUTS: self.actor(torch.cat([state, context], dim=-1))}
+
+    def _forward_train(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+        """Actor outputs, plus V(s, c) under EMBEDDINGS so the loss need not recompute them."""
+        state, context = self._inputs(batch)
+        return {
+            Columns.ACTION_DIST_INPUTS: self.actor(torch.cat([state, context], dim=-1)),
+            Columns.EMBEDDINGS: self._values(state, context),
+        }
+
+    def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> torch.Tensor:
+        """V(s, c) for every row of the batch (ValueFunctionAPI).
+
+        ``embeddings``, when given, are the values :meth:`_forward_train` already computed.
+        """
+        if embeddings is not None:
+            return embeddings
+        return self._values(*self._inputs(batch))
 
     # -- TargetNetworkAPI (APPO) ---------------------------------------------------------
     def make_target_networks(self) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import torch
 
 from ctxtree.models.contextual_module import ContextualModule
@@ -19,8 +17,6 @@ class F0Module(ContextualModule):
     def critic_attributes(self) -> list[str]:
         return ["critic"]
 
-    def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> torch.Tensor:
-        """V(s, c) for every row of the batch (ValueFunctionAPI)."""
-        del embeddings  # F0 shares nothing between actor and critic
-        state, context = self._inputs(batch)
+    def _values(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """MLP([s, c])."""
         return self.critic(torch.cat([state, context], dim=-1)).squeeze(-1)

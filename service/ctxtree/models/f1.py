@@ -1,6 +1,7 @@
 """F1 (paper Figure 3, Equation 2): the critic is V(s, c) = phi_s(s)^T phi_c(c).
 
-phi_s and phi_c are separate MLP towers with output size q (``embedding_dim``). The context
+phi_s and phi_c are separate MLP towers with output size q (``embedding_dim``), evaluated
+together with batched matmuls (:class:`~ctxtree.models.networks.TwoTowers`). The context
 tower's output phi_c(c) is the context embedding Algorithm 1 clusters:
 :meth:`F1Module.context_embeddings` computes it for raw context vectors, deterministically
 and without an env, from a live module or one restored with ``RLModule.from_checkpoint``.
@@ -15,13 +16,13 @@ are mean squared value differences, and directions of phi_c that no state's valu
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch
 
 from ctxtree.models.contextual_module import ContextualModule
-from ctxtree.models.networks import mlp
+from ctxtree.models.networks import TwoTowers
+
+STATE_TOWER, CONTEXT_TOWER = 0, 1
 
 
 class F1Module(ContextualModule):
@@ -29,31 +30,30 @@ class F1Module(ContextualModule):
 
     def _build_critic(self) -> None:
         q = int(self.model_config.get("embedding_dim", 8))
-        self.phi_s = mlp(self.obs_dim, self.hidden, q, activation=self.activation)
-        self.phi_c = mlp(self.ctx_dim, self.hidden, q, activation=self.activation)
+        self.towers = TwoTowers(
+            (self.obs_dim, self.ctx_dim), self.hidden, q, activation=self.activation
+        )
         # Running (bias-corrected) average of phi_s phi_s^T over training states.
         self.register_buffer("state_moment", torch.zeros(q, q))
         self.register_buffer("state_moment_weight", torch.zeros(()))
 
     def critic_attributes(self) -> list[str]:
-        return ["phi_s", "phi_c"]
+        return ["towers"]
 
-    def state_embedding(self, state: torch.Tensor) -> torch.Tensor:
-        """phi_s of already-scaled states."""
-        return self.phi_s(state)
+    def phi_s(self, state: torch.Tensor) -> torch.Tensor:
+        """State embedding of already-scaled states."""
+        return self.towers.tower(STATE_TOWER, state)
 
-    def context_embedding(self, context: torch.Tensor) -> torch.Tensor:
-        """phi_c of already-standardised contexts."""
-        return self.phi_c(context)
+    def phi_c(self, context: torch.Tensor) -> torch.Tensor:
+        """Context embedding of already-standardised contexts."""
+        return self.towers.tower(CONTEXT_TOWER, context)
 
-    def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> torch.Tensor:
-        """V(s, c) = <phi_s(s), phi_c(c)> for every row of the batch (ValueFunctionAPI)."""
-        del embeddings  # the critic's towers are not shared with the actor
-        state, context = self._inputs(batch)
-        phi_s = self.phi_s(state)
+    def _values(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """<phi_s(s), phi_c(c)>; in training mode also tracks E[phi_s phi_s^T]."""
+        phi_s, phi_c = self.towers.both(state, context)
         if self.training:
             self._track_state_moment(phi_s.detach())
-        return (phi_s * self.phi_c(context)).sum(dim=-1)
+        return (phi_s * phi_c).sum(dim=-1)
 
     @torch.no_grad()
     def _track_state_moment(self, phi_s: torch.Tensor, decay: float = 0.99) -> None:

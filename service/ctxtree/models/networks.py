@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import torch
 from torch import nn
@@ -46,3 +48,53 @@ class Standardize(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.mean) / self.std
+
+
+class TwoTowers(nn.Module):
+    """Two independent MLPs of equal depth and width, evaluated with batched matmuls.
+
+    ``tower(k, x)`` is MLP_k(x); ``both(a, b)`` computes MLP_0(a) and MLP_1(b) with one
+    ``baddbmm`` per layer instead of two ``Linear`` calls: the F1 critic's phi_s and phi_c
+    at the cost of little more than one MLP (inputs are zero-padded to a common width; the
+    padded weights never receive gradient, so the towers stay exactly independent).
+    """
+
+    def __init__(
+        self, in_dims: tuple[int, int], hidden: list[int], out_dim: int, *, activation: str
+    ) -> None:
+        super().__init__()
+        self.in_dims = in_dims
+        widths = [max(in_dims), *hidden, out_dim]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for i, (w_in, w_out) in enumerate(itertools.pairwise(widths)):
+            gain = np.sqrt(2) if i < len(hidden) else 1.0
+            weight = torch.empty(2, w_in, w_out)
+            for k in range(2):
+                nn.init.orthogonal_(weight[k].T, gain=gain)  # same law as nn.Linear's layout
+            self.weights.append(nn.Parameter(weight))
+            self.biases.append(nn.Parameter(torch.zeros(2, 1, w_out)))
+        self.act = ACTIVATIONS[activation]()
+
+    def _pad(self, x: torch.Tensor) -> torch.Tensor:
+        return nn.functional.pad(x, (0, self.weights[0].shape[1] - x.shape[-1]))
+
+    def both(self, a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(MLP_0(a), MLP_1(b)) for two batches of the same length."""
+        x = torch.stack([self._pad(a), self._pad(b)])
+        last = len(self.weights) - 1
+        for i, (w, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias, x, w)
+            if i < last:
+                x = self.act(x)
+        return x[0], x[1]
+
+    def tower(self, k: int, x: torch.Tensor) -> torch.Tensor:
+        """MLP_k(x) alone."""
+        x = self._pad(x)
+        last = len(self.weights) - 1
+        for i, (w, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.addmm(bias[k], x, w[k])
+            if i < last:
+                x = self.act(x)
+        return x

@@ -1,0 +1,166 @@
+"""Training one contextual policy on a whole context set (``ctxtree train``): pi_base's unit.
+
+Writes, under the output directory: ``checkpoint/`` (RLlib Algorithm checkpoint),
+``history.csv`` (per iteration: env steps, smoothed return, wall time), ``embeddings.parquet``
+(F1 only: context id and phi_c under the value metric), and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ctxtree.config import ConfigError, JobConfig
+from ctxtree.contexts import sample_contexts, write_contexts
+from ctxtree.envs import env_config, make_env
+from ctxtree.policy import GreedyPolicy, greedy_returns
+from ctxtree.ray_session import start_ray
+
+
+@dataclass(frozen=True)
+class TrainRequest:
+    """What ``ctxtree train`` was asked to do."""
+
+    job: JobConfig
+    out: str
+    algorithm: str | None = None
+    architecture: str | None = None
+    env_steps: int | None = None
+    eval_episodes: int = 50
+    address: str | None = None
+
+
+@dataclass(frozen=True)
+class TrainSummary:
+    """What a single-policy training produced."""
+
+    job: str
+    algorithm: str
+    architecture: str
+    contexts: int
+    env_steps: int
+    iterations: int
+    wall_s: float
+    train_return: float
+    eval_return_mean: float
+    eval_return_se: float
+    eval_episodes: int
+    checkpoint: str
+
+    def table(self) -> str:
+        """A small two-column table for the terminal."""
+        rows = [
+            ("job", self.job),
+            ("algorithm", f"{self.algorithm} ({self.architecture} critic)"),
+            ("contexts", self.contexts),
+            ("env steps", self.env_steps),
+            ("iterations", self.iterations),
+            ("wall time", f"{self.wall_s:.1f} s"),
+            ("training return", f"{self.train_return:.2f}"),
+            (
+                "greedy return",
+                f"{self.eval_return_mean:.2f} ± {self.eval_return_se:.2f} "
+                f"(SE, {self.eval_episodes} episodes)",
+            ),
+            ("checkpoint", self.checkpoint),
+        ]
+        return "\n".join(f"{k:<16} {v}" for k, v in rows)
+
+
+def _progress(row: dict[str, float]) -> None:
+    ret = row["return_mean"]
+    shown = f"{ret:9.2f}" if math.isfinite(ret) else "        -"
+    print(
+        f"  iter {int(row['iteration']):4d}  env steps {int(row['env_steps']):8d}  "
+        f"return {shown}  {row['wall_s']:7.1f} s",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _check_out(out: Path) -> None:
+    """Refuse to overwrite another run's results."""
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError("--out", str(out), "directory exists and is not empty")
+
+
+def train_single_policy(request: TrainRequest) -> TrainSummary:
+    """Train, checkpoint and greedily evaluate one policy on all of the job's contexts."""
+    from ctxtree.training import build_algorithm_config, learner_embeddings, train_policy
+
+    job, out = request.job, Path(request.out)
+    _check_out(out)
+    contexts = sample_contexts(job.contexts)
+    start_ray(request.address)
+    architecture = request.architecture or job.training.architecture
+    algorithm = request.algorithm or job.training.algorithm
+    config = build_algorithm_config(
+        job=job, contexts=contexts, architecture=architecture, algorithm=algorithm
+    )
+    budget = request.env_steps or job.training.env_steps
+    print(
+        f"training {algorithm}/{architecture} on {len(contexts)} contexts of {job.name}, "
+        f"{budget} env steps",
+        file=sys.stderr,
+    )
+    algo = config.build_algo()
+    try:
+        result = train_policy(algo, env_steps=budget, progress=_progress)
+        out.mkdir(parents=True, exist_ok=True)
+        ckpt = out / "checkpoint"
+        algo.save_to_path(ckpt.resolve())
+        if architecture == "f1":
+            emb = learner_embeddings(algo, contexts.observed)
+            pq.write_table(
+                pa.table(
+                    {
+                        "context_id": pa.array(contexts.ids),
+                        "embedding": pa.array(list(emb), pa.list_(pa.float32())),
+                    }
+                ),
+                out / "embeddings.parquet",
+            )
+    finally:
+        algo.stop()
+    write_contexts(contexts, out / "contexts.parquet", job_name=job.name)
+    with (out / "history.csv").open("w") as fh:
+        fh.write("iteration,env_steps,return_mean,wall_s\n")
+        for row in result.history:
+            fh.write(
+                f"{int(row['iteration'])},{int(row['env_steps'])},"
+                f"{row['return_mean']},{row['wall_s']:.3f}\n"
+            )
+    env = make_env(
+        env_config(
+            family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
+        )
+    )
+    returns = greedy_returns(
+        GreedyPolicy.load(ckpt),
+        env,
+        episodes=request.eval_episodes,
+        seed=job.training.seed + 10_000,
+    )
+    summary = TrainSummary(
+        job=job.name,
+        algorithm=algorithm,
+        architecture=architecture,
+        contexts=len(contexts),
+        env_steps=result.env_steps,
+        iterations=result.iterations,
+        wall_s=result.wall_s,
+        train_return=result.return_mean,
+        eval_return_mean=float(returns.mean()),
+        eval_return_se=float(returns.std(ddof=1) / np.sqrt(len(returns))),
+        eval_episodes=len(returns),
+        checkpoint=str(ckpt),
+    )
+    (out / "summary.json").write_text(json.dumps(asdict(summary), indent=2) + "\n")
+    return summary
