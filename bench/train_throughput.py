@@ -4,9 +4,10 @@ RLlib's default PPO module refuses Dict observations, so it runs on a flat-Box c
 same env (state and context concatenated by gymnasium's FlattenObservation), with the same
 hyperparameters and hidden sizes. RLlib's default shares one encoder between actor and critic
 (``vf_share_layers=True``: half the network of F0/F1); ``ppo-separate`` is the same default
-module with ``vf_share_layers=False``, the architecture-matched comparison. A2C and APPO (F1) are recorded too. Repeats are
-interleaved (each variant once per round) in one Ray session; min/median reported.
-Torch: one intra-op thread per process (OMP_NUM_THREADS=1, torch.set_num_threads(1)).
+module with ``vf_share_layers=False``, the architecture-matched comparison. A2C and APPO (F1)
+are recorded too. Repeats are interleaved (each variant once per round) in one Ray session;
+min/median reported. Torch: one intra-op thread per process (OMP_NUM_THREADS=1,
+torch.set_num_threads(1)).
 
     python bench/train_throughput.py [--iterations 4] [--repeats 3]
 """
@@ -105,8 +106,10 @@ def main() -> None:
     ratio = table["ppo-f1"]["median"] / table["ppo-default"]["median"]
     ratio_f0 = table["ppo-f0"]["median"] / table["ppo-default"]["median"]
     ratio_sep = table["ppo-f1"]["median"] / table["ppo-separate"]["median"]
-    print(f"F1 / default = {ratio:.3f}, F0 / default = {ratio_f0:.3f}, "
-          f"F1 / default-separate = {ratio_sep:.3f}")
+    print(
+        f"F1 / default = {ratio:.3f}, F0 / default = {ratio_f0:.3f}, "
+        f"F1 / default-separate = {ratio_sep:.3f}"
+    )
     path = write_result(
         name="train_throughput",
         metric="PPO env steps/s (sampling + learning), F1 module / RLlib default module",

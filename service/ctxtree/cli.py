@@ -55,6 +55,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from ctxtree.driver import run_job
+    from ctxtree.job import load_job
+    from ctxtree.tree_view import render_tree
+
+    job = load_job(args.job)
+    run_dir = args.run_dir or f"runs/{job.name}"
+    outcome = run_job(job, run_dir, address=args.address)
+    print(render_tree(run_dir))
+    return EXIT_OK if outcome.ok else EXIT_FAILED
+
+
+def _cmd_tree(args: argparse.Namespace) -> int:
+    from ctxtree.tree_view import render_tree
+
+    print(render_tree(args.run_dir))
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ctxtree", description="Contextual RL with value-embedding clustering on Ray."
@@ -76,6 +95,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=50, help="greedy episodes at the end")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_train)
+    p = sub.add_parser("run", help="run Algorithm 1 (the cluster tree) for a job; resumable")
+    p.add_argument("job", help="job YAML file")
+    p.add_argument("--run-dir", help="run directory or URI (default: runs/<job name>)")
+    p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("tree", help="print a run's cluster tree")
+    p.add_argument("run_dir", help="run directory or URI")
+    p.set_defaults(func=_cmd_tree)
     return parser
 
 

@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ctxtree.training_config import TrainingConfig
+from ctxtree.tree_config import ClusteringConfig, TreeConfig
 
 
 class ConfigError(ValueError):
@@ -162,6 +163,10 @@ class JobConfig(_Section):
     """The context set."""
     training: TrainingConfig = TrainingConfig()
     """Algorithm and hyperparameters of every policy the job trains."""
+    clustering: ClusteringConfig = ClusteringConfig()
+    """How context embeddings are clustered."""
+    tree: TreeConfig = TreeConfig()
+    """Algorithm 1's tree: split rule, depth, sizes, budgets."""
 
     def config_hash(self) -> str:
         """Stable hash of the validated config, stored with runs to refuse a changed job."""

@@ -26,7 +26,22 @@ def parse_job(data: Any) -> JobConfig:
     except ValidationError as err:
         raise first_error(err) from None
     check_contexts(job)
+    check_tree(job)
     return job
+
+
+def check_tree(job: JobConfig) -> None:
+    """The clustering and tree settings must be satisfiable by the job's N contexts."""
+    n, k, size = job.contexts.n, job.clustering.k, job.tree.min_cluster_size
+    if k is not None and k > n:
+        raise ConfigError("clustering.k", k, f"exceeds the number of contexts n = {n}")
+    if 2 * size > n or (k is not None and k * size > n):
+        parts = k or 2
+        raise ConfigError(
+            "tree.min_cluster_size",
+            size,
+            f"no split of n = {n} contexts into {parts} clusters can meet it",
+        )
 
 
 def load_job(path: str | Path) -> JobConfig:

@@ -241,8 +241,10 @@ def train_policy(
     env_steps: int,
     progress: ProgressFn | None = None,
     max_idle_iterations: int = 3,
+    stop_return: float | None = None,
 ) -> TrainResult:
-    """Call ``algo.train()`` until ``env_steps`` have been sampled.
+    """Call ``algo.train()`` until ``env_steps`` have been sampled (or, when ``stop_return``
+    is given, the smoothed return reaches it). Counts continue across a restored checkpoint.
 
     Raises:
         NoSamplesError: when ``max_idle_iterations`` iterations in a row sample no env steps,
@@ -272,6 +274,8 @@ def train_policy(
         history.append(row)
         if progress is not None:
             progress(row)
+        if stop_return is not None and row["return_mean"] >= stop_return:
+            break
     return TrainResult(
         env_steps=steps,
         iterations=len(history),

@@ -1,0 +1,154 @@
+"""Clustering context embeddings, and the split rules of Algorithm 1.
+
+``partition`` clusters one node's embeddings (K-means with K fixed or chosen by the highest
+silhouette, or DBSCAN); ``decide_split`` applies the configured rule and says why a node did
+or did not split, with the value the rule computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.cluster import DBSCAN, KMeans
+from sklearn.metrics import silhouette_samples
+
+from ctxtree.tree_config import ClusteringConfig, TreeConfig
+
+
+@dataclass(frozen=True)
+class Partition:
+    """A clustering of one node's contexts."""
+
+    labels: np.ndarray
+    """Cluster index (0..k-1) per context, in the node's member order."""
+    k: int
+    silhouette: float
+    """Mean silhouette over all members."""
+    sample_silhouettes: np.ndarray
+    """Silhouette of each member (a child's silhouette is the mean over its members)."""
+    centroids: np.ndarray
+    """k x q cluster centres in embedding space (routing of unseen contexts)."""
+
+    def child_silhouette(self, label: int) -> float:
+        """Mean silhouette of the members of cluster ``label``."""
+        return float(self.sample_silhouettes[self.labels == label].mean())
+
+    def sizes(self) -> list[int]:
+        return np.bincount(self.labels, minlength=self.k).tolist()
+
+
+def _make(x: np.ndarray, labels: np.ndarray) -> Partition:
+    k = int(labels.max()) + 1
+    samples = silhouette_samples(x, labels)
+    centroids = np.stack([x[labels == j].mean(axis=0) for j in range(k)])
+    return Partition(
+        labels=labels,
+        k=k,
+        silhouette=float(samples.mean()),
+        sample_silhouettes=samples,
+        centroids=centroids,
+    )
+
+
+def _kmeans(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | None:
+    """Best-silhouette K-means over the candidate Ks whose every cluster has min_size."""
+    ks = [cfg.k] if cfg.k else list(range(2, min(cfg.k_max, len(x) - 1) + 1))
+    best: Partition | None = None
+    for k in ks:
+        if k > len(x) - 1:
+            continue
+        labels = KMeans(n_clusters=k, n_init=cfg.n_init, random_state=cfg.seed).fit_predict(x)
+        if len(np.unique(labels)) < k or np.bincount(labels).min() < min_size:
+            continue
+        candidate = _make(x, labels)
+        if best is None or candidate.silhouette > best.silhouette:
+            best = candidate
+    return best
+
+
+def _dbscan(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | None:
+    """DBSCAN on standardised embeddings; noise points join the nearest cluster."""
+    z = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
+    raw = DBSCAN(eps=cfg.dbscan_eps, min_samples=cfg.dbscan_min_samples).fit_predict(z)
+    clusters = sorted(set(raw.tolist()) - {-1})
+    if len(clusters) < 2:
+        return None
+    remap = {c: i for i, c in enumerate(clusters)}
+    labels = np.array([remap.get(c, -1) for c in raw])
+    centres = np.stack([z[labels == i].mean(axis=0) for i in range(len(clusters))])
+    noise = labels == -1
+    if noise.any():
+        dist = ((z[noise, None, :] - centres[None]) ** 2).sum(-1)
+        labels[noise] = dist.argmin(axis=1)
+    if np.bincount(labels).min() < min_size:
+        return None
+    return _make(x, labels)
+
+
+def partition(embeddings: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1):
+    """Cluster ``embeddings`` (N x q); None when no partition with >= 2 valid clusters exists.
+
+    Returns:
+        Partition | None
+    """
+    x = np.asarray(embeddings, dtype=np.float64)
+    if len(x) < max(3, 2 * min_size):
+        return None
+    return _kmeans(x, cfg, min_size) if cfg.method == "kmeans" else _dbscan(x, cfg, min_size)
+
+
+@dataclass(frozen=True)
+class SplitDecision:
+    """Whether a node splits, why, the value the rule computed, and the partition used."""
+
+    split: bool
+    reason: str
+    rule_value: float | None
+    partition: Partition | None
+
+
+def decide_split(
+    *,
+    embeddings: np.ndarray,
+    node_silhouette: float | None,
+    depth: int,
+    tree: TreeConfig,
+    clustering: ClusteringConfig,
+) -> SplitDecision:
+    """Apply Algorithm 1's stopping criterion to one trained node.
+
+    Args:
+        embeddings: phi_c of the node's members, from the node's own trained critic.
+        node_silhouette: the node's silhouette in the partition that created it (None: root).
+        depth: the node's depth (root 0).
+    """
+    if depth >= tree.max_depth:
+        return SplitDecision(False, f"max depth {tree.max_depth} reached", None, None)
+    part = partition(embeddings, clustering, min_size=tree.min_cluster_size)
+    if tree.rule == "paper":
+        value = node_silhouette
+        if value is not None and value >= tree.epsilon:
+            return SplitDecision(
+                False, f"silhouette {value:.3f} >= epsilon {tree.epsilon}", value, part
+            )
+        why = (
+            "root is always a candidate"
+            if value is None
+            else (f"silhouette {value:.3f} < epsilon {tree.epsilon}")
+        )
+    else:
+        value = None if part is None else part.silhouette
+        if value is not None and value < tree.threshold:
+            return SplitDecision(
+                False, f"best silhouette {value:.3f} < threshold {tree.threshold}", value, part
+            )
+        why = "" if value is None else f"best silhouette {value:.3f} >= threshold {tree.threshold}"
+    if part is None:
+        return SplitDecision(
+            False,
+            f"no partition with every cluster >= {tree.min_cluster_size} contexts",
+            value,
+            None,
+        )
+    return SplitDecision(True, f"{why}: K={part.k} (silhouette {part.silhouette:.3f})", value, part)

@@ -1,0 +1,267 @@
+"""Algorithm 1 on Ray Tune: train -> embed -> cluster -> decide -> fan out -> store -> recurse.
+
+The driver keeps the cluster tree. Each level of the tree is one Tune ``Tuner`` whose trials
+are that level's nodes (one CPU each, so they run in parallel as the cluster allows); Tune
+runs are never nested in trials. After a level, the driver loads each trained node's F1
+module from its checkpoint, embeds the node's contexts with its critic's context tower,
+applies the split rule and adds the children as pending nodes of the next level. The tree is
+stored after every level; a rerun on the same run directory continues where it stopped
+(finished nodes are kept, an interrupted level's Tuner is restored).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from ray import tune
+from ray.tune import Callback
+
+from ctxtree.clustering import SplitDecision, decide_split
+from ctxtree.config import JobConfig
+from ctxtree.contexts import ContextSet, sample_contexts
+from ctxtree.node_trainable import train_node
+from ctxtree.policy import load_module
+from ctxtree.ray_session import start_ray
+from ctxtree.tree_store import NodeRecord, TreeState, TreeStore, embedding_rows
+
+ROOT_ID = "0"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended."""
+
+    run_dir: str
+    nodes: int
+    leaves: int
+    failed: list[str]
+    env_steps: int
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def log(message: str) -> None:
+    """Progress goes to stderr (results go to stdout)."""
+    print(f"[ctxtree {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+class _Progress(Callback):
+    """Prints each node's env steps and return as its trial reports."""
+
+    def on_trial_result(
+        self, iteration: int, trials: list, trial: Any, result: dict, **info: Any
+    ) -> None:
+        ret = result.get("return_mean", float("nan"))
+        log(
+            f"  node {result.get('node_id')}: {int(result.get('env_steps', 0))} env steps, "
+            f"return {ret:.2f}"
+        )
+
+    def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        log(f"  trial {trial.trial_id} failed (Tune retries it if attempts are left)")
+
+
+# ------------------------------------------------------------------------------ the story
+
+
+def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunOutcome:
+    """Run Algorithm 1 for ``job`` into ``run_dir`` (resuming a run of the same job there)."""
+    store = TreeStore(run_dir)
+    resumed = store.check_job(job)
+    contexts = sample_contexts(job.contexts)
+    state = store.read_tree() if resumed else _new_tree(job, contexts)
+    if not resumed:
+        store.write_job(job)
+        store.write_contexts(contexts, job.name)
+        store.write_tree(state)
+    log(
+        f"{'resuming' if resumed else 'starting'} {job.name} in {store.uri}: "
+        f"{len(state.nodes)} nodes stored"
+    )
+    start_ray(address)
+    while pending := state.pending():
+        depth = min(n.depth for n in pending)
+        level = [n for n in pending if n.depth == depth]
+        train_level(job, store, contexts, level, state)  # train (one Tuner, in parallel)
+        for node in level:
+            if node.status == "done":
+                expand(job, store, contexts, node, state)  # embed, cluster, decide, fan out
+        store.write_tree(state)  # store after every level
+    return _outcome(store, state)
+
+
+def _new_tree(job: JobConfig, contexts: ContextSet) -> TreeState:
+    root = NodeRecord(
+        node_id=ROOT_ID,
+        parent_id=None,
+        depth=0,
+        algorithm=job.training.algorithm,
+        n_contexts=len(contexts),
+        members=[int(c) for c in contexts.ids],
+    )
+    return TreeState(nodes={ROOT_ID: root})
+
+
+def train_level(
+    job: JobConfig,
+    store: TreeStore,
+    contexts: ContextSet,
+    level: list[NodeRecord],
+    state: TreeState,
+) -> None:
+    """Train every node of one level as trials of one Tuner; record what each spent."""
+    log(
+        f"level {level[0].depth}: training {len(level)} node(s) "
+        + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in level)
+    )
+    tuner = _tuner(job, store, contexts, level, state)
+    results = tuner.fit()
+    by_node = {r.config["node_id"]: r for r in results}
+    for node in level:
+        _record_trial(node, by_node.get(node.node_id), state)
+
+
+def expand(
+    job: JobConfig, store: TreeStore, contexts: ContextSet, node: NodeRecord, state: TreeState
+) -> None:
+    """Embed a trained node's contexts with its critic, decide, and add its children."""
+    members = contexts.subset(node.members)
+    module = load_module(node.checkpoint)
+    emb = module.context_embeddings(members.observed, metric=job.clustering.metric)
+    decision = decide_split(
+        embeddings=emb,
+        node_silhouette=node.node_silhouette,
+        depth=node.depth,
+        tree=job.tree,
+        clustering=job.clustering,
+    )
+    _record_decision(node, decision)
+    labels = decision.partition.labels if decision.split else None
+    state.embeddings = [r for r in state.embeddings if r["node_id"] != node.node_id]
+    state.embeddings += embedding_rows(node.node_id, members.ids, emb, labels)
+    log(f"node {node.node_id}: {'split' if decision.split else 'leaf'} - {decision.reason}")
+    if decision.split:
+        for j in range(decision.partition.k):
+            child_members = members.ids[labels == j]
+            child = NodeRecord(
+                node_id=f"{node.node_id}.{j}",
+                parent_id=node.node_id,
+                depth=node.depth + 1,
+                algorithm=node.algorithm,
+                n_contexts=len(child_members),
+                members=[int(c) for c in child_members],
+                node_silhouette=decision.partition.child_silhouette(j),
+                centroid=decision.partition.centroids[j].astype(np.float32).tolist(),
+            )
+            state.nodes[child.node_id] = child
+
+
+# ------------------------------------------------------------------------------ details
+
+
+def _tuner(
+    job: JobConfig,
+    store: TreeStore,
+    contexts: ContextSet,
+    level: list[NodeRecord],
+    state: TreeState,
+) -> tune.Tuner:
+    """The level's Tuner; restored when an earlier run of this level was interrupted."""
+    storage = store.tune_storage()
+    name = f"level-{level[0].depth}"
+    plan = {n.node_id: _trial_plan(job, n, state) for n in level}
+    trainable = tune.with_resources(
+        tune.with_parameters(
+            train_node,
+            job_data=job.model_dump(mode="json", by_alias=True),
+            contexts_payload=contexts.to_payload(),
+            plan=plan,
+        ),
+        {"cpu": 1},
+    )
+    experiment = f"{storage}/{name}"
+    if tune.Tuner.can_restore(experiment):
+        log(f"restoring interrupted level {level[0].depth} from {experiment}")
+        return tune.Tuner.restore(
+            experiment, trainable=trainable, resume_unfinished=True, resume_errored=True
+        )
+    return tune.Tuner(
+        trainable,
+        param_space={"node_id": tune.grid_search([n.node_id for n in level])},
+        run_config=tune.RunConfig(
+            name=name,
+            storage_path=storage,
+            verbose=0,
+            callbacks=[_Progress()],
+            failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
+            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
+        ),
+    )
+
+
+def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> dict[str, Any]:
+    """What the trial of ``node`` trains on, and where it starts from."""
+    parent = state.nodes.get(node.parent_id) if node.parent_id else None
+    init = parent.checkpoint if (parent and job.tree.init == "parent") else None
+    return {"context_ids": node.members, "parent_checkpoint": init}
+
+
+def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:
+    """Copy a trial's outcome into its node (done with checkpoint, or failed with error)."""
+    if result is None or result.error is not None or result.checkpoint is None:
+        node.status = "failed"
+        node.error = repr(result.error) if result is not None else "trial did not run"
+        log(f"node {node.node_id} failed: {node.error}")
+        return
+    m = result.metrics
+    node.status = "done"
+    node.checkpoint = result.checkpoint.path
+    node.env_steps = int(m.get("env_steps", 0))
+    node.final_return = float(m.get("return_mean", float("nan")))
+    node.trial_start, node.trial_end = float(m["trial_start"]), float(m["now"])
+    node.wall_s = node.trial_end - node.trial_start
+    node.ray_node_id = m.get("ray_node_id")
+    df = result.metrics_dataframe
+    state.history = [h for h in state.history if h["node_id"] != node.node_id]
+    if df is not None:
+        state.history += [
+            {
+                "node_id": node.node_id,
+                "iteration": int(r["iteration"]),
+                "env_steps": int(r["env_steps"]),
+                "return_mean": float(r["return_mean"]),
+                "wall_s": float(r["wall_s"]),
+            }
+            for r in df.to_dict("records")
+        ]
+
+
+def _record_decision(node: NodeRecord, decision: SplitDecision) -> None:
+    node.split = decision.split
+    node.split_reason = decision.reason
+    node.rule_value = decision.rule_value
+    if decision.partition is not None:
+        node.k = decision.partition.k
+        node.k_silhouette = decision.partition.silhouette
+
+
+def _outcome(store: TreeStore, state: TreeState) -> RunOutcome:
+    failed = [n.node_id for n in state.nodes.values() if n.status == "failed"]
+    outcome = RunOutcome(
+        run_dir=store.uri,
+        nodes=len(state.nodes),
+        leaves=len(state.leaves()),
+        failed=failed,
+        env_steps=sum(n.env_steps for n in state.nodes.values()),
+    )
+    log(
+        f"finished: {outcome.nodes} nodes, {outcome.leaves} leaves, {outcome.env_steps} env "
+        f"steps{', failed: ' + ', '.join(failed) if failed else ''}"
+    )
+    return outcome

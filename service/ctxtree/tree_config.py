@@ -1,0 +1,58 @@
+"""The ``clustering`` and ``tree`` sections: how embeddings are clustered, when a node splits."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class ClusteringConfig(_Section):
+    """Clustering of context embeddings (scikit-learn)."""
+
+    method: Literal["kmeans", "dbscan"] = "kmeans"
+    """kmeans (K fixed or chosen by the best silhouette) or dbscan."""
+    k: int | None = Field(default=None, ge=2)
+    """Fixed number of clusters for K-means; None chooses K in 2..k_max by silhouette."""
+    k_max: int = Field(default=4, ge=2)
+    """Largest K tried when choosing by silhouette."""
+    seed: int = 0
+    """K-means seed."""
+    n_init: int = Field(default=10, ge=1)
+    """K-means restarts."""
+    dbscan_eps: float = Field(default=0.5, gt=0)
+    """DBSCAN neighbourhood radius, in units of the embeddings' standard deviation."""
+    dbscan_min_samples: int = Field(default=5, ge=1)
+    """DBSCAN core-point threshold."""
+    metric: Literal["value", "raw"] = "value"
+    """Embedding metric: "value" (distances = mean squared value differences; see
+    ctxtree.models.f1) or "raw" (phi_c as the paper writes it)."""
+
+
+class TreeConfig(_Section):
+    """Algorithm 1's tree: split rule, depth, sizes, children's initialisation, budgets."""
+
+    rule: Literal["paper", "structure"] = "paper"
+    """paper: split while the node's silhouette (its members' mean silhouette in the partition
+    that created it; the root has none and always splits) is below epsilon.
+    structure: split while the best-K silhouette of the node's own embeddings >= threshold."""
+    epsilon: float = Field(default=0.5, ge=-1, le=1)
+    """The paper's threshold (rule: paper)."""
+    threshold: float = Field(default=0.5, ge=-1, le=1)
+    """Minimum silhouette of a node's own partition (rule: structure)."""
+    max_depth: int = Field(default=2, ge=0)
+    """J: nodes at this depth never split (0: root only)."""
+    min_cluster_size: int = Field(default=5, ge=1)
+    """A partition with a smaller child is not used."""
+    init: Literal["scratch", "parent"] = "scratch"
+    """Children start from scratch (the paper) or from their parent's weights."""
+    env_steps: int | None = Field(default=None, ge=1)
+    """Per-node budget; None uses training.env_steps."""
+    stop_return: float | None = None
+    """Optionally stop a node early once its smoothed return reaches this value."""
+    max_failures: int = Field(default=1, ge=0)
+    """Tune retries of a failing trial before the node is marked failed."""

@@ -1,0 +1,295 @@
+"""The cluster tree in Parquet: schema, atomic writes on any pyarrow filesystem, reading a run.
+
+A run directory (local path or any URI pyarrow understands) holds:
+
+- ``job.json``         the validated job, its config hash and the schema version;
+- ``contexts.parquet`` the context table (see ctxtree.contexts);
+- ``nodes.parquet``    one row per tree node (:data:`NODE_SCHEMA`);
+- ``members.parquet``  (node_id, context_id): which contexts each node trains on;
+- ``embeddings.parquet`` (node_id, context_id, embedding, label): phi_c of each node's
+  members from that node's own critic, and the child each member went to (null: no split);
+- ``history.parquet``  (node_id, iteration, env_steps, return_mean, wall_s): training curves.
+
+Every file is written to a temporary name and then moved over the old one, so readers never
+see a half-written file. Every Parquet file carries ``ctxtree.schema_version`` metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.fs as pafs
+import pyarrow.parquet as pq
+
+from ctxtree.config import ConfigError, JobConfig
+from ctxtree.contexts import ContextSet
+
+SCHEMA_VERSION = "1"
+NODE_STATUSES = ("pending", "done", "failed")
+
+
+@dataclass
+class NodeRecord:
+    """One node of the tree, as stored in ``nodes.parquet``."""
+
+    node_id: str
+    parent_id: str | None
+    depth: int
+    algorithm: str
+    status: str = "pending"
+    n_contexts: int = 0
+    env_steps: int = 0
+    wall_s: float = 0.0
+    checkpoint: str | None = None
+    split: bool | None = None
+    split_reason: str | None = None
+    rule_value: float | None = None
+    k: int | None = None
+    k_silhouette: float | None = None
+    node_silhouette: float | None = None
+    """Mean silhouette of this node's members in the partition that created it."""
+    final_return: float | None = None
+    error: str | None = None
+    trial_start: float | None = None
+    trial_end: float | None = None
+    ray_node_id: str | None = None
+    """The Ray node the node's trial ran on."""
+    centroid: list[float] | None = None
+    """This node's centre in its parent's embedding space (routing of unseen contexts)."""
+    members: list[int] = field(default_factory=list, repr=False)
+
+
+NODE_SCHEMA = pa.schema(
+    [
+        ("node_id", pa.string()),
+        ("parent_id", pa.string()),
+        ("depth", pa.int32()),
+        ("algorithm", pa.string()),
+        ("status", pa.string()),
+        ("n_contexts", pa.int64()),
+        ("env_steps", pa.int64()),
+        ("wall_s", pa.float64()),
+        ("checkpoint", pa.string()),
+        ("split", pa.bool_()),
+        ("split_reason", pa.string()),
+        ("rule_value", pa.float64()),
+        ("k", pa.int32()),
+        ("k_silhouette", pa.float64()),
+        ("node_silhouette", pa.float64()),
+        ("final_return", pa.float64()),
+        ("error", pa.string()),
+        ("trial_start", pa.float64()),
+        ("trial_end", pa.float64()),
+        ("ray_node_id", pa.string()),
+        ("centroid", pa.list_(pa.float32())),
+    ]
+)
+MEMBERS_SCHEMA = pa.schema([("node_id", pa.string()), ("context_id", pa.int64())])
+EMBEDDINGS_SCHEMA = pa.schema(
+    [
+        ("node_id", pa.string()),
+        ("context_id", pa.int64()),
+        ("embedding", pa.list_(pa.float32())),
+        ("label", pa.int32()),
+    ]
+)
+HISTORY_SCHEMA = pa.schema(
+    [
+        ("node_id", pa.string()),
+        ("iteration", pa.int32()),
+        ("env_steps", pa.int64()),
+        ("return_mean", pa.float64()),
+        ("wall_s", pa.float64()),
+    ]
+)
+
+
+@dataclass
+class TreeState:
+    """Everything a run has stored: nodes (with members), embeddings and curves."""
+
+    nodes: dict[str, NodeRecord] = field(default_factory=dict)
+    embeddings: list[dict[str, Any]] = field(default_factory=list)
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    def children(self, node_id: str) -> list[NodeRecord]:
+        return [n for n in self.nodes.values() if n.parent_id == node_id]
+
+    def leaves(self) -> list[NodeRecord]:
+        return [n for n in self.nodes.values() if not self.children(n.node_id)]
+
+    def pending(self) -> list[NodeRecord]:
+        return [n for n in self.nodes.values() if n.status == "pending"]
+
+
+class TreeStore:
+    """Reads and writes one run directory (local path or pyarrow filesystem URI)."""
+
+    def __init__(self, run_dir: str) -> None:
+        self.uri = str(run_dir)
+        self.fs, self.root = pafs.FileSystem.from_uri(self._as_uri(self.uri))
+
+    @staticmethod
+    def _as_uri(path: str) -> str:
+        if "://" in path:
+            return path
+        from pathlib import Path
+
+        return Path(path).resolve().as_uri()
+
+    def tune_storage(self) -> str:
+        """Where the levels' Tune experiments live: ``<run_dir>/tune``."""
+        if "://" in self.uri:
+            return f"{self.uri.rstrip('/')}/tune"
+        return self.path("tune")
+
+    def path(self, name: str) -> str:
+        return f"{self.root.rstrip('/')}/{name}"
+
+    def exists(self, name: str) -> bool:
+        return self.fs.get_file_info(self.path(name)).type != pafs.FileType.NotFound
+
+    # -- atomic writes --------------------------------------------------------------------
+    def _atomic(self, name: str, write) -> None:
+        self.fs.create_dir(self.root, recursive=True)
+        tmp = self.path(f".{name}.{uuid.uuid4().hex}.tmp")
+        write(tmp)
+        self.fs.move(tmp, self.path(name))
+
+    def write_table(self, name: str, table: pa.Table) -> None:
+        meta = dict(table.schema.metadata or {})
+        meta.update(
+            {
+                b"ctxtree.schema_version": SCHEMA_VERSION.encode(),
+                b"ctxtree.table": name.removesuffix(".parquet").encode(),
+            }
+        )
+        table = table.replace_schema_metadata(meta)
+        self._atomic(name, lambda p: pq.write_table(table, p, filesystem=self.fs))
+
+    def write_json(self, name: str, data: dict[str, Any]) -> None:
+        blob = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
+
+        def write(p: str) -> None:
+            with self.fs.open_output_stream(p) as out:
+                out.write(blob)
+
+        self._atomic(name, write)
+
+    def read_json(self, name: str) -> dict[str, Any]:
+        with self.fs.open_input_stream(self.path(name)) as src:
+            return json.loads(src.read().decode())
+
+    def read_table(self, name: str) -> pa.Table:
+        return pq.read_table(self.path(name), filesystem=self.fs)
+
+    # -- the run --------------------------------------------------------------------------
+    def check_job(self, job: JobConfig) -> bool:
+        """Bind the directory to ``job``; True when it already holds a run of it.
+
+        Raises:
+            ConfigError: the directory holds a run of a different job or config.
+        """
+        if not self.exists("job.json"):
+            if self.fs.get_file_info(pafs.FileSelector(self.root, allow_not_found=True)):
+                raise ConfigError(
+                    "--run-dir",
+                    self.uri,
+                    "exists, is not empty and holds no ctxtree run (no job.json)",
+                )
+            return False
+        stored = self.read_json("job.json")
+        if stored.get("config_hash") != job.config_hash():
+            raise ConfigError(
+                "--run-dir",
+                self.uri,
+                f"holds a run of job {stored.get('job', {}).get('name')!r} with config hash "
+                f"{stored.get('config_hash')}, not {job.config_hash()} (this job); use a new "
+                "run directory or the same config",
+            )
+        return True
+
+    def write_job(self, job: JobConfig) -> None:
+        self.write_json(
+            "job.json",
+            {
+                "schema_version": SCHEMA_VERSION,
+                "config_hash": job.config_hash(),
+                "job": job.model_dump(mode="json", by_alias=True),
+            },
+        )
+
+    def write_contexts(self, contexts: ContextSet, job_name: str) -> None:
+        self.write_table("contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job_name}))
+
+    def read_contexts(self) -> ContextSet:
+        return ContextSet.from_arrow(self.read_table("contexts.parquet"))
+
+    def write_tree(self, state: TreeState) -> None:
+        """Write nodes, members, embeddings and history (each atomically)."""
+        nodes = list(state.nodes.values())
+        columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
+        rows = {c: [getattr(n, c) for n in nodes] for c in columns}
+        self.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
+        self.write_table(
+            "members.parquet",
+            pa.table(
+                {
+                    "node_id": [n.node_id for n in nodes for _ in n.members],
+                    "context_id": [int(c) for n in nodes for c in n.members],
+                },
+                schema=MEMBERS_SCHEMA,
+            ),
+        )
+        self.write_table(
+            "embeddings.parquet", pa.Table.from_pylist(state.embeddings, schema=EMBEDDINGS_SCHEMA)
+        )
+        self.write_table(
+            "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
+        )
+
+    def read_tree(self) -> TreeState:
+        """The stored tree (empty when nothing is stored yet)."""
+        if not self.exists("nodes.parquet"):
+            return TreeState()
+        state = TreeState()
+        for row in self.read_table("nodes.parquet").to_pylist():
+            state.nodes[row["node_id"]] = NodeRecord(**row)
+        members = self.read_table("members.parquet").to_pydict()
+        for node_id, cid in zip(members["node_id"], members["context_id"], strict=True):
+            state.nodes[node_id].members.append(int(cid))
+        state.embeddings = self.read_table("embeddings.parquet").to_pylist()
+        state.history = self.read_table("history.parquet").to_pylist()
+        return state
+
+
+def node_row(node: NodeRecord) -> dict[str, Any]:
+    """A node as a plain dict (without members), for printing and JSON."""
+    row = asdict(node)
+    row.pop("members")
+    return row
+
+
+def embedding_rows(
+    node_id: str, context_ids: np.ndarray, embeddings: np.ndarray, labels: np.ndarray | None
+) -> list[dict[str, Any]]:
+    """Rows of ``embeddings.parquet`` for one node."""
+    return [
+        {
+            "node_id": node_id,
+            "context_id": int(c),
+            "embedding": e.astype(np.float32).tolist(),
+            "label": None if labels is None else int(lab),
+        }
+        for c, e, lab in zip(
+            context_ids,
+            embeddings,
+            labels if labels is not None else [None] * len(context_ids),
+            strict=True,
+        )
+    ]

@@ -1,0 +1,89 @@
+"""Split rules on synthetic embeddings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctxtree.clustering import decide_split, partition
+from ctxtree.tree_config import ClusteringConfig, TreeConfig
+
+
+def blobs(*centres, n: int = 30, std: float = 0.1, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.concatenate([rng.normal(c, std, size=(n, 2)) for c in centres])
+
+
+def test_two_clear_blobs_split_in_two():
+    x = blobs((0, 0), (5, 5))
+    part = partition(x, ClusteringConfig())
+    assert part.k == 2 and part.silhouette > 0.9 and sorted(part.sizes()) == [30, 30]
+
+
+def test_three_blobs_give_k3():
+    part = partition(blobs((0, 0), (5, 5), (0, 5)), ClusteringConfig(k_max=6))
+    assert part.k == 3
+
+
+def test_fixed_k_is_used():
+    assert partition(blobs((0, 0), (5, 5), (0, 5)), ClusteringConfig(k=2)).k == 2
+
+
+def test_dbscan_finds_the_blobs_and_absorbs_noise():
+    x = np.concatenate([blobs((0, 0), (5, 5)), [[2.5, 2.5]]])
+    part = partition(x, ClusteringConfig(method="dbscan", dbscan_eps=0.3, dbscan_min_samples=4))
+    assert part.k == 2 and len(part.labels) == 61 and part.labels.min() >= 0
+
+
+def test_one_blob_does_not_split_under_structure():
+    d = decide_split(
+        embeddings=blobs((0, 0), n=60, std=1.0),
+        node_silhouette=None,
+        depth=0,
+        tree=TreeConfig(rule="structure", threshold=0.5),
+        clustering=ClusteringConfig(),
+    )
+    assert not d.split and d.rule_value < 0.5 and "threshold" in d.reason
+
+
+def test_paper_rule_root_always_splits_tight_child_does_not():
+    x = blobs((0, 0), (5, 5))
+    tree, clus = TreeConfig(rule="paper", epsilon=0.5), ClusteringConfig()
+    root = decide_split(embeddings=x, node_silhouette=None, depth=0, tree=tree, clustering=clus)
+    assert root.split and root.rule_value is None and "root" in root.reason
+    child_sil = root.partition.child_silhouette(0)
+    child = decide_split(
+        embeddings=x[root.partition.labels == 0],
+        node_silhouette=child_sil,
+        depth=1,
+        tree=tree,
+        clustering=clus,
+    )
+    assert child_sil > 0.9 and not child.split and child.rule_value == pytest.approx(child_sil)
+    loose = decide_split(embeddings=x, node_silhouette=0.2, depth=1, tree=tree, clustering=clus)
+    assert loose.split and "0.200 < epsilon" in loose.reason
+
+
+def test_minimum_size_rejects_partitions_with_small_children():
+    x = np.concatenate([blobs((0, 0), n=40), blobs((9, 9), n=3, seed=1)])
+    assert partition(x, ClusteringConfig(k=2), min_size=1).k == 2
+    assert partition(x, ClusteringConfig(k=2), min_size=5) is None
+    d = decide_split(
+        embeddings=x,
+        node_silhouette=None,
+        depth=0,
+        tree=TreeConfig(min_cluster_size=5),
+        clustering=ClusteringConfig(k=2),
+    )
+    assert not d.split and ">= 5 contexts" in d.reason
+
+
+def test_max_depth_is_respected():
+    d = decide_split(
+        embeddings=blobs((0, 0), (5, 5)),
+        node_silhouette=None,
+        depth=2,
+        tree=TreeConfig(max_depth=2),
+        clustering=ClusteringConfig(),
+    )
+    assert not d.split and "max depth" in d.reason
