@@ -54,15 +54,16 @@ def build(variant: str, job, contexts):
         job=job,
         contexts=contexts,
         algorithm=algorithm,
-        architecture="f1" if arch == "default" else arch,
+        architecture=arch if arch in ("f0", "f1") else "f1",
     )
-    if arch == "default":
+    if arch in ("default", "separate"):
         register_env(FLAT_ENV, _flat_env)
         cfg.environment(FLAT_ENV).rl_module(
             rl_module_spec=RLModuleSpec(),
             model_config=DefaultModelConfig(
                 fcnet_hiddens=list(job.training.model.hidden),
                 fcnet_activation=job.training.model.activation,
+                vf_share_layers=arch == "default",
             ),
         )
     return cfg.build_algo()

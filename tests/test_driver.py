@@ -1,0 +1,194 @@
+"""Algorithm 1 end to end on the Figure 2 toy env: the tree, its Parquet files, resume."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+from conftest import JOBS
+from sklearn.metrics import adjusted_rand_score
+
+from ctxtree.cli import main
+from ctxtree.policy import load_module
+from ctxtree.tree_store import TreeStore
+
+
+def _toy_job(tmp_path: Path, **tree) -> Path:
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 6000
+    data["tree"] = {"max_depth": 2, **tree}
+    path = tmp_path / "toy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _ctxtree(*args: str, **kw) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "ctxtree", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def toy_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("toy")
+    run_dir = tmp / "run"
+    proc = _ctxtree("run", str(_toy_job(tmp)), "--run-dir", str(run_dir))
+    out, err = proc.communicate(timeout=900)
+    assert proc.returncode == 0, err[-3000:]
+    return run_dir, out, err
+
+
+def test_root_splits_by_the_value_relevant_feature_and_children_stop(toy_run):
+    run_dir, out, _ = toy_run
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert list(nodes.index) == ["0", "0.0", "0.1"]
+    assert nodes.loc["0", "split"] and nodes.loc["0", "k"] == 2
+    assert not nodes.loc["0.0", "split"] and not nodes.loc["0.1", "split"]
+    assert (nodes["status"] == "done").all()
+    assert "epsilon" in nodes.loc["0.0", "split_reason"]
+    assert nodes.loc["0.0", "rule_value"] == pytest.approx(nodes.loc["0.0", "node_silhouette"])
+    members = pd.read_parquet(run_dir / "members.parquet")
+    contexts = pd.read_parquet(run_dir / "contexts.parquet").set_index("context_id")
+    leaf = members[members.node_id != "0"].set_index("context_id")["node_id"]
+    c2_high = (contexts.loc[leaf.index, "param_c2"] > 4.5).astype(int)
+    assert adjusted_rand_score(c2_high, leaf) >= 0.9
+    assert "0.1" in out and "leaf" in out  # the tree printed at the end
+
+
+def test_members_partition_and_checkpoints_load(toy_run):
+    run_dir, _, _ = toy_run
+    state = TreeStore(str(run_dir)).read_tree()
+    all_ids = set(state.nodes["0"].members)
+    assert len(all_ids) == 40
+    for node in state.nodes.values():
+        kids = state.children(node.node_id)
+        if kids:
+            union = [c for k in kids for c in k.members]
+            assert sorted(union) == sorted(node.members) and len(set(union)) == len(union)
+        module = load_module(node.checkpoint)
+        emb = module.context_embeddings(np.zeros((1, 2), dtype=np.float32))
+        assert emb.shape == (1, 8)
+    leaf_ids = [c for leaf in state.leaves() for c in leaf.members]
+    assert sorted(leaf_ids) == sorted(all_ids)
+
+
+def test_siblings_trained_concurrently(toy_run):
+    run_dir, _, _ = toy_run
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    a, b = nodes.loc["0.0"], nodes.loc["0.1"]
+    assert max(a.trial_start, b.trial_start) < min(a.trial_end, b.trial_end)
+    assert nodes.loc["0", "trial_end"] <= min(a.trial_start, b.trial_start)
+
+
+def test_files_have_a_schema_version_and_read_in_duckdb(toy_run):
+    run_dir, _, _ = toy_run
+    for name in ("nodes", "members", "embeddings", "history", "contexts"):
+        meta = pq.read_schema(run_dir / f"{name}.parquet").metadata
+        assert meta[b"ctxtree.schema_version"] == b"1"
+    rows = duckdb.sql(
+        f"select node_id, count(*) from '{run_dir}/embeddings.parquet' "
+        "group by node_id order by node_id"
+    ).fetchall()
+    assert rows == [("0", 40), ("0.0", 20), ("0.1", 20)]
+    history = pd.read_parquet(run_dir / "history.parquet")
+    assert set(history.node_id) == {"0", "0.0", "0.1"} and history.env_steps.max() >= 6000
+    assert not list(run_dir.glob(".*.tmp"))
+
+
+def test_tree_command_prints_the_tree(toy_run, capsys):
+    run_dir, _, _ = toy_run
+    assert main(["tree", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "├─ 0.0" in out and "└─ 0.1" in out and "3 nodes, 2 leaves" in out
+
+
+def test_another_job_on_the_same_run_dir_is_refused_and_nothing_changes(toy_run, tmp_path):
+    run_dir, _, _ = toy_run
+    before = {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()}
+    other = yaml.safe_load(_toy_job(tmp_path).read_text())
+    other["training"]["env_steps"] = 7000
+    path = tmp_path / "other.yaml"
+    path.write_text(yaml.safe_dump(other))
+    proc = _ctxtree("run", str(path), "--run-dir", str(run_dir))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "config hash" in err
+    assert {p.name: p.stat().st_mtime_ns for p in run_dir.iterdir()} == before
+
+
+@pytest.mark.parametrize(
+    ("section", "values", "field"),
+    [
+        ("clustering", {"k": 41}, "clustering.k"),
+        ("tree", {"min_cluster_size": 25}, "tree.min_cluster_size"),
+        ("clustering", {"method": "spectral"}, "clustering.method"),
+    ],
+)
+def test_bad_tree_settings_exit_2_before_ray_starts(tmp_path, section, values, field):
+    data = yaml.safe_load(_toy_job(tmp_path).read_text())
+    data[section] = {**data.get(section, {}), **values}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    start = time.perf_counter()
+    proc = _ctxtree("run", str(path), "--run-dir", str(tmp_path / "run"))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and field in err, err
+    assert not (tmp_path / "run").exists() and time.perf_counter() - start < 30
+
+
+def _wait_for(predicate, timeout: float) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if predicate():
+            return
+        time.sleep(0.5)
+    raise TimeoutError("condition not reached")
+
+
+def test_sigkill_during_level_1_then_resume(tmp_path):
+    job = _toy_job(tmp_path)
+    run_dir = tmp_path / "run"
+    proc = _ctxtree("run", str(job), "--run-dir", str(run_dir))
+
+    def level1_training() -> bool:
+        return (run_dir / "tune" / "level-1").exists() and any(
+            (run_dir / "tune" / "level-1").rglob("checkpoint_*")
+        )
+
+    try:
+        _wait_for(level1_training, timeout=600)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    root_before = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id").loc["0"]
+    ckpt = Path(root_before.checkpoint)
+    ckpt_files = {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()}
+    assert set(pd.read_parquet(run_dir / "nodes.parquet").status) == {"done", "pending"}
+
+    again = _ctxtree("run", str(job), "--run-dir", str(run_dir))
+    _, err = again.communicate(timeout=900)
+    assert again.returncode == 0, err[-3000:]
+    assert "resuming" in err and "restoring interrupted level 1" in err
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and list(nodes.index) == ["0", "0.0", "0.1"]
+    root_after = nodes.loc["0"]
+    for col in ("checkpoint", "env_steps", "trial_start", "trial_end", "final_return"):
+        assert root_after[col] == root_before[col], col
+    assert {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()} == ckpt_files
+    assert "level 0: training" not in err  # the root was not retrained
