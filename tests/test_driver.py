@@ -15,12 +15,13 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 import yaml
-from conftest import JOBS
 from sklearn.metrics import adjusted_rand_score
 
 from ctxtree.cli import main
 from ctxtree.policy import load_module
 from ctxtree.tree_store import TreeStore
+
+from conftest import JOBS
 
 
 def _toy_job(tmp_path: Path, **tree) -> Path:
