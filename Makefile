@@ -12,21 +12,22 @@ export RAY_USAGE_STATS_ENABLED := 0
 setup:
 	bash scripts/setup.sh
 
+# The embedded default: Algorithm 1 on the Figure 2 toy job, local Ray with 2 CPUs (~1 min).
 demo: setup
 	$(PY) -m ctxtree validate jobs/demo-toy.yaml
-	$(PY) -m ctxtree contexts jobs/demo-toy.yaml --out runs/demo-toy/contexts.parquet
-	rm -rf runs/demo-toy/policy
-	$(PY) -m ctxtree train jobs/demo-toy.yaml --out runs/demo-toy/policy
+	rm -rf runs/demo-toy
+	$(PY) -m ctxtree run jobs/demo-toy.yaml --run-dir runs/demo-toy
 
 lint: setup
 	.venv/bin/ruff check service tests bench
 	.venv/bin/ruff format --check service tests bench
 
 test: setup lint
-	$(PY) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow" -q -p no:warnings
 
 test-slow: setup
-	$(PY) -m pytest -m slow -q
+	$(PY) -m pytest -m slow -q -p no:warnings
 
 bench: setup
 	$(PY) bench/envs.py
+	$(PY) bench/train_throughput.py
