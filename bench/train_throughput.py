@@ -125,6 +125,7 @@ def main() -> None:
             "torch_threads": torch.get_num_threads(),
             "env_steps_per_s": table,
             "f0_over_default": round(ratio_f0, 3),
+            "f1_over_default_separate": round(ratio_sep, 3),
             "ray": ray.__version__,
         },
     )

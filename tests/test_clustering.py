@@ -87,3 +87,10 @@ def test_max_depth_is_respected():
         clustering=ClusteringConfig(),
     )
     assert not d.split and "max depth" in d.reason
+
+
+def test_large_nodes_use_a_silhouette_sample():
+    x = blobs((0, 0), (5, 5), n=400)
+    part = partition(x, ClusteringConfig(k=2, silhouette_sample=100))
+    assert np.isnan(part.sample_silhouettes).sum() == 700
+    assert part.silhouette > 0.9 and part.child_silhouette(0) > 0.9

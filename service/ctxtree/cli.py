@@ -17,10 +17,11 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from ctxtree.job import load_job
+    from ctxtree.job import check_tree, load_job
     from ctxtree.summary import job_summary
 
     job = load_job(args.job)
+    check_tree(job)
     print(job_summary(job))
     return EXIT_OK
 

@@ -26,26 +26,33 @@ class Partition:
     silhouette: float
     """Mean silhouette over all members."""
     sample_silhouettes: np.ndarray
-    """Silhouette of each member (a child's silhouette is the mean over its members)."""
+    """Silhouette of each member (NaN for members outside the silhouette sample of a large
+    node); a child's silhouette is the mean over its members."""
     centroids: np.ndarray
     """k x q cluster centres in embedding space (routing of unseen contexts)."""
 
     def child_silhouette(self, label: int) -> float:
         """Mean silhouette of the members of cluster ``label``."""
-        return float(self.sample_silhouettes[self.labels == label].mean())
+        return float(np.nanmean(self.sample_silhouettes[self.labels == label]))
 
     def sizes(self) -> list[int]:
         return np.bincount(self.labels, minlength=self.k).tolist()
 
 
-def _make(x: np.ndarray, labels: np.ndarray) -> Partition:
+def _make(x: np.ndarray, labels: np.ndarray, cfg: ClusteringConfig) -> Partition:
+    """A Partition with silhouettes (exact, or on a seeded sample for large nodes)."""
     k = int(labels.max()) + 1
-    samples = silhouette_samples(x, labels)
+    samples = np.full(len(x), np.nan)
+    if len(x) <= cfg.silhouette_sample:
+        samples[:] = silhouette_samples(x, labels)
+    else:
+        idx = np.random.default_rng(cfg.seed).choice(len(x), cfg.silhouette_sample, replace=False)
+        samples[idx] = silhouette_samples(x[idx], labels[idx])
     centroids = np.stack([x[labels == j].mean(axis=0) for j in range(k)])
     return Partition(
         labels=labels,
         k=k,
-        silhouette=float(samples.mean()),
+        silhouette=float(np.nanmean(samples)),
         sample_silhouettes=samples,
         centroids=centroids,
     )
@@ -61,7 +68,7 @@ def _kmeans(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | 
         labels = KMeans(n_clusters=k, n_init=cfg.n_init, random_state=cfg.seed).fit_predict(x)
         if len(np.unique(labels)) < k or np.bincount(labels).min() < min_size:
             continue
-        candidate = _make(x, labels)
+        candidate = _make(x, labels, cfg)
         if best is None or candidate.silhouette > best.silhouette:
             best = candidate
     return best
@@ -83,7 +90,7 @@ def _dbscan(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | 
         labels[noise] = dist.argmin(axis=1)
     if np.bincount(labels).min() < min_size:
         return None
-    return _make(x, labels)
+    return _make(x, labels, cfg)
 
 
 def partition(embeddings: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1):

@@ -23,10 +23,11 @@ from ray.tune import Callback
 from ctxtree.clustering import SplitDecision, decide_split
 from ctxtree.config import JobConfig
 from ctxtree.contexts import ContextSet, sample_contexts
+from ctxtree.job import check_tree
 from ctxtree.node_trainable import train_node
 from ctxtree.policy import load_module
 from ctxtree.ray_session import start_ray
-from ctxtree.tree_store import NodeRecord, TreeState, TreeStore, embedding_rows
+from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
 ROOT_ID = "0"
 
@@ -71,7 +72,13 @@ class _Progress(Callback):
 
 
 def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunOutcome:
-    """Run Algorithm 1 for ``job`` into ``run_dir`` (resuming a run of the same job there)."""
+    """Run Algorithm 1 for ``job`` into ``run_dir`` (resuming a run of the same job there).
+
+    Raises:
+        ConfigError: before anything starts, for tree settings the job cannot meet or a run
+            directory that holds another job.
+    """
+    check_tree(job)
     store = TreeStore(run_dir)
     resumed = store.check_job(job)
     contexts = sample_contexts(job.contexts)
@@ -143,8 +150,7 @@ def expand(
     )
     _record_decision(node, decision)
     labels = decision.partition.labels if decision.split else None
-    state.embeddings = [r for r in state.embeddings if r["node_id"] != node.node_id]
-    state.embeddings += embedding_rows(node.node_id, members.ids, emb, labels)
+    state.embeddings[node.node_id] = NodeEmbeddings(members.ids, emb, labels)
     log(f"node {node.node_id}: {'split' if decision.split else 'leaf'} - {decision.reason}")
     if decision.split:
         for j in range(decision.partition.k):

@@ -26,12 +26,15 @@ def parse_job(data: Any) -> JobConfig:
     except ValidationError as err:
         raise first_error(err) from None
     check_contexts(job)
-    check_tree(job)
     return job
 
 
 def check_tree(job: JobConfig) -> None:
-    """The clustering and tree settings must be satisfiable by the job's N contexts."""
+    """The clustering and tree settings must be satisfiable by the job's N contexts.
+
+    Checked by ``ctxtree validate`` and before Algorithm 1 runs (a job trained only as one
+    policy, e.g. with ``ctxtree train``, may have fewer contexts than a split needs).
+    """
     n, k, size = job.contexts.n, job.clustering.k, job.tree.min_cluster_size
     if k is not None and k > n:
         raise ConfigError("clustering.k", k, f"exceeds the number of contexts n = {n}")

@@ -28,6 +28,9 @@ class ClusteringConfig(_Section):
     """DBSCAN neighbourhood radius, in units of the embeddings' standard deviation."""
     dbscan_min_samples: int = Field(default=5, ge=1)
     """DBSCAN core-point threshold."""
+    silhouette_sample: int = Field(default=5000, ge=100)
+    """Silhouettes are exact up to this many members, else computed on a seeded sample of
+    this size (silhouettes cost O(N^2))."""
     metric: Literal["value", "raw"] = "value"
     """Embedding metric: "value" (distances = mean squared value differences; see
     ctxtree.models.f1) or "raw" (phi_c as the paper writes it)."""

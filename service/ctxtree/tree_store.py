@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import uuid
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -109,12 +109,21 @@ HISTORY_SCHEMA = pa.schema(
 )
 
 
+@dataclass(frozen=True)
+class NodeEmbeddings:
+    """phi_c of one node's members from that node's critic, and the child each went to."""
+
+    context_ids: np.ndarray
+    vectors: np.ndarray
+    labels: np.ndarray | None = None
+
+
 @dataclass
 class TreeState:
     """Everything a run has stored: nodes (with members), embeddings and curves."""
 
     nodes: dict[str, NodeRecord] = field(default_factory=dict)
-    embeddings: list[dict[str, Any]] = field(default_factory=list)
+    embeddings: dict[str, NodeEmbeddings] = field(default_factory=dict)
     history: list[dict[str, Any]] = field(default_factory=list)
 
     def children(self, node_id: str) -> list[NodeRecord]:
@@ -246,9 +255,7 @@ class TreeStore:
                 schema=MEMBERS_SCHEMA,
             ),
         )
-        self.write_table(
-            "embeddings.parquet", pa.Table.from_pylist(state.embeddings, schema=EMBEDDINGS_SCHEMA)
-        )
+        self.write_table("embeddings.parquet", _embeddings_table(state.embeddings))
         self.write_table(
             "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
         )
@@ -263,33 +270,49 @@ class TreeStore:
         members = self.read_table("members.parquet").to_pydict()
         for node_id, cid in zip(members["node_id"], members["context_id"], strict=True):
             state.nodes[node_id].members.append(int(cid))
-        state.embeddings = self.read_table("embeddings.parquet").to_pylist()
+        state.embeddings = _embeddings_from_table(self.read_table("embeddings.parquet"))
         state.history = self.read_table("history.parquet").to_pylist()
         return state
 
 
-def node_row(node: NodeRecord) -> dict[str, Any]:
-    """A node as a plain dict (without members), for printing and JSON."""
-    row = asdict(node)
-    row.pop("members")
-    return row
-
-
-def embedding_rows(
-    node_id: str, context_ids: np.ndarray, embeddings: np.ndarray, labels: np.ndarray | None
-) -> list[dict[str, Any]]:
-    """Rows of ``embeddings.parquet`` for one node."""
-    return [
+def _embeddings_table(embeddings: dict[str, NodeEmbeddings]) -> pa.Table:
+    """Columnar ``embeddings.parquet`` (built from arrays: 100k rows in milliseconds)."""
+    if not embeddings:
+        return EMBEDDINGS_SCHEMA.empty_table()
+    parts = list(embeddings.items())
+    vectors = np.concatenate([e.vectors.astype(np.float32) for _, e in parts])
+    q = vectors.shape[1]
+    offsets = pa.array(np.arange(0, len(vectors) * q + 1, q, dtype=np.int32))
+    labels = [np.full(len(e.context_ids), -1) if e.labels is None else e.labels for _, e in parts]
+    label_arr = np.concatenate(labels).astype(np.int32)
+    return pa.table(
         {
-            "node_id": node_id,
-            "context_id": int(c),
-            "embedding": e.astype(np.float32).tolist(),
-            "label": None if labels is None else int(lab),
-        }
-        for c, e, lab in zip(
-            context_ids,
-            embeddings,
-            labels if labels is not None else [None] * len(context_ids),
-            strict=True,
+            "node_id": pa.array(np.concatenate([[nid] * len(e.context_ids) for nid, e in parts])),
+            "context_id": pa.array(np.concatenate([e.context_ids for _, e in parts]), pa.int64()),
+            "embedding": pa.ListArray.from_arrays(offsets, pa.array(vectors.reshape(-1))),
+            "label": pa.array(label_arr, pa.int32(), mask=label_arr < 0),
+        },
+        schema=EMBEDDINGS_SCHEMA,
+    )
+
+
+def _embeddings_from_table(table: pa.Table) -> dict[str, NodeEmbeddings]:
+    """Inverse of :func:`_embeddings_table`."""
+    if table.num_rows == 0:
+        return {}
+    node_ids = np.asarray(table["node_id"].to_numpy(zero_copy_only=False))
+    cids = table["context_id"].to_numpy()
+    emb = table["embedding"].combine_chunks()
+    q = len(emb[0]) if len(emb) else 0
+    vectors = emb.flatten().to_numpy().reshape(len(emb), q)
+    labels = table["label"].to_numpy(zero_copy_only=False)
+    out = {}
+    for nid in dict.fromkeys(node_ids.tolist()):
+        rows = node_ids == nid
+        lab = labels[rows]
+        out[nid] = NodeEmbeddings(
+            context_ids=cids[rows],
+            vectors=vectors[rows],
+            labels=None if np.isnan(lab.astype(float)).all() else lab.astype(np.int64),
         )
-    ]
+    return out

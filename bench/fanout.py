@@ -1,0 +1,98 @@
+"""Fan-out: 2 and 4 sibling nodes under one Tuner vs the same trials one after another.
+
+Each trial is ctxtree's node trainable (PPO, F1 critic) on the Figure 2 toy job with the same
+budget. Parallel efficiency = sequential / (parallel x min(CPUs, trials)); target on 2 CPUs:
+>= 0.85. Both sides include Tune's start-up per Tuner, as a driver level does.
+
+    python bench/fanout.py [--env-steps 6000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import ray
+import yaml
+from ray import tune
+
+from ctxtree.contexts import sample_contexts
+from ctxtree.job import parse_job
+from ctxtree.node_trainable import train_node
+from ctxtree.ray_session import LOCAL_CPUS, start_ray
+
+from common import write_result
+
+JOB = Path(__file__).resolve().parents[1] / "jobs" / "demo-toy.yaml"
+TARGET = 0.85
+
+
+def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
+    """Wall time of one Tuner training ``node_ids`` (each on all contexts)."""
+    plan = {
+        nid: {"context_ids": contexts.ids.tolist(), "parent_checkpoint": None} for nid in node_ids
+    }
+    trainable = tune.with_resources(
+        tune.with_parameters(
+            train_node,
+            job_data=job.model_dump(mode="json", by_alias=True),
+            contexts_payload=contexts.to_payload(),
+            plan=plan,
+        ),
+        {"cpu": 1},
+    )
+    tuner = tune.Tuner(
+        trainable,
+        param_space={"node_id": tune.grid_search(node_ids)},
+        run_config=tune.RunConfig(name=name, storage_path=storage, verbose=0),
+    )
+    start = time.perf_counter()
+    results = tuner.fit()
+    elapsed = time.perf_counter() - start
+    assert not results.errors, results.errors
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env-steps", type=int, default=6000)
+    args = parser.parse_args()
+    data = yaml.safe_load(JOB.read_text())
+    data["training"]["env_steps"] = args.env_steps
+    job = parse_job(data)
+    contexts = sample_contexts(job.contexts)
+    start_ray()
+    cpus = int(ray.cluster_resources().get("CPU", LOCAL_CPUS))
+    details: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as storage:
+        for n in (2, 4):
+            ids = [f"0.{j}" for j in range(n)]
+            parallel = fit(job, contexts, ids, storage, f"par{n}")
+            sequential = sum(fit(job, contexts, [i], storage, f"seq{n}-{i}") for i in ids)
+            eff = sequential / (parallel * min(cpus, n))
+            details[str(n)] = {
+                "parallel_s": round(parallel, 2),
+                "sequential_s": round(sequential, 2),
+                "efficiency": round(eff, 3),
+            }
+            print(
+                f"{n} siblings: parallel {parallel:.1f}s, sequential {sequential:.1f}s, "
+                f"efficiency {eff:.3f}"
+            )
+    worst = min(d["efficiency"] for d in details.values())
+    path = write_result(
+        name="fanout",
+        metric="parallel efficiency of sibling nodes under one Tuner (worst of 2 and 4)",
+        value=worst,
+        unit="ratio",
+        target=f">= {TARGET} on {cpus} CPUs",
+        passed=worst >= TARGET,
+        details={"cpus": cpus, "env_steps_per_node": args.env_steps, "by_siblings": details},
+    )
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

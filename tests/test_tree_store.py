@@ -1,0 +1,64 @@
+"""The Parquet tree store: round trips, atomic files, schema metadata, refusing other jobs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ctxtree.config import ConfigError
+from ctxtree.job import load_job
+from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+
+from conftest import JOBS
+
+
+def _state() -> TreeState:
+    root = NodeRecord("0", None, 0, "ppo", "done", 4, members=[0, 1, 2, 3], split=True, k=2)
+    kid = NodeRecord("0.0", "0", 1, "ppo", n_contexts=2, members=[0, 2], centroid=[0.5, 1.0])
+    emb = NodeEmbeddings(
+        np.arange(4), np.arange(12, dtype=np.float32).reshape(4, 3), np.array([0, 1, 0, 1])
+    )
+    return TreeState(
+        nodes={"0": root, "0.0": kid},
+        embeddings={"0": emb},
+        history=[
+            {"node_id": "0", "iteration": 1, "env_steps": 10, "return_mean": 1.5, "wall_s": 0.1}
+        ],
+    )
+
+
+def test_round_trip(tmp_path):
+    store = TreeStore(str(tmp_path / "run"))
+    store.write_tree(_state())
+    back = store.read_tree()
+    assert back.nodes["0.0"].members == [0, 2] and back.nodes["0.0"].centroid == [0.5, 1.0]
+    assert back.nodes["0"].split and back.nodes["0"].k == 2
+    np.testing.assert_array_equal(back.embeddings["0"].vectors, _state().embeddings["0"].vectors)
+    assert back.embeddings["0"].labels.tolist() == [0, 1, 0, 1]
+    assert back.history[0]["return_mean"] == 1.5
+    assert [n.node_id for n in back.leaves()] == ["0.0"]
+    meta = pq.read_schema(tmp_path / "run" / "nodes.parquet").metadata
+    assert meta[b"ctxtree.schema_version"] == b"1"
+    assert not list((tmp_path / "run").glob(".*tmp"))
+
+
+def test_uri_form_works(tmp_path):
+    store = TreeStore((tmp_path / "u").as_uri())
+    store.write_tree(_state())
+    assert set(TreeStore(str(tmp_path / "u")).read_tree().nodes) == {"0", "0.0"}
+
+
+def test_a_run_dir_is_bound_to_its_job(tmp_path):
+    job = load_job(JOBS / "demo-toy.yaml")
+    store = TreeStore(str(tmp_path / "run"))
+    assert store.check_job(job) is False
+    store.write_job(job)
+    assert store.check_job(job) is True
+    other = job.model_copy(update={"name": "other"})
+    with pytest.raises(ConfigError, match="config hash"):
+        store.check_job(other)
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "file.txt").write_text("x")
+    with pytest.raises(ConfigError, match=r"no job\.json"):
+        TreeStore(str(tmp_path / "junk")).check_job(job)
