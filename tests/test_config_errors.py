@@ -160,3 +160,10 @@ def test_exit_code_from_a_real_process(tmp_path):
     assert proc.returncode == 2
     assert "contexts.n" in proc.stderr and proc.stdout == ""
     assert not out.exists()
+
+
+def test_settings_rllib_refuses_are_caught_before_training(tmp_path, capsys):
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["ppo"] = {"minibatch_size": 5000}
+    err = _run(tmp_path, data, capsys)
+    assert "training.ppo" in err and "minibatch_size" in err

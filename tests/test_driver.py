@@ -33,8 +33,14 @@ def _toy_job(tmp_path: Path, **tree) -> Path:
     return path
 
 
-def _ctxtree(*args: str, **kw) -> subprocess.Popen:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+def _ctxtree(*args: str, extra_env: dict[str, str] | None = None) -> subprocess.Popen:
+    """The real ``ctxtree`` CLI in its own process group (so a test can kill all of it)."""
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "RAY_USAGE_STATS_ENABLED": "0",
+        **(extra_env or {}),
+    }
     return subprocess.Popen(
         [sys.executable, "-m", "ctxtree", *args],
         env=env,
@@ -42,7 +48,6 @@ def _ctxtree(*args: str, **kw) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
-        **kw,
     )
 
 
@@ -193,3 +198,54 @@ def test_sigkill_during_level_1_then_resume(tmp_path):
         assert root_after[col] == root_before[col], col
     assert {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()} == ckpt_files
     assert "level 0: training" not in err  # the root was not retrained
+
+
+def test_a_node_that_keeps_failing_is_marked_failed_and_the_run_exits_1(tmp_path):
+    job = _toy_job(tmp_path, init="parent", max_failures=1)
+    run_dir = tmp_path / "run"
+    proc = _ctxtree(
+        "run", str(job), "--run-dir", str(run_dir), extra_env={"CTXTREE_FAULT_NODES": "0.1"}
+    )
+    out, err = proc.communicate(timeout=900)
+    assert proc.returncode == 1, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert nodes.loc["0", "status"] == "done" and nodes.loc["0.0", "status"] == "done"
+    assert nodes.loc["0.1", "status"] == "failed"
+    assert "fault injected into node 0.1" in nodes.loc["0.1", "error"]
+    assert "failed" in out and "0.1" in out  # the stored tree is printed all the same
+
+
+def test_children_start_from_the_parent_weights_but_keep_their_own_statistics(ray_local, tmp_path):
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    from ctxtree.contexts import sample_contexts
+    from ctxtree.job import load_job
+    from ctxtree.node_trainable import _init_from_parent
+    from ctxtree.training import build_algorithm_config
+
+    job = load_job(JOBS / "demo-toy.yaml")
+    contexts = sample_contexts(job.contexts)
+    parent = build_algorithm_config(job=job, contexts=contexts).build_algo()
+    parent.train()
+    parent.save_to_path(tmp_path / "parent")
+    parent.stop()
+    child_contexts = contexts.subset(contexts.ids[:20])
+    child = build_algorithm_config(job=job, contexts=child_contexts).build_algo()
+    try:
+        _init_from_parent(child, str(tmp_path / "parent"))
+
+        def state(learner):
+            return {k: v.clone() for k, v in learner.module[DEFAULT_MODULE_ID].state_dict().items()}
+
+        got = next(iter(child.learner_group.foreach_learner(state))).get()
+        want = load_module(tmp_path / "parent").state_dict()
+        torch.testing.assert_close(got["actor.0.weight"], want["actor.0.weight"])
+        torch.testing.assert_close(got["towers.weights.1"], want["towers.weights.1"])
+        own_mean = torch.as_tensor(child_contexts.observed.mean(0))
+        torch.testing.assert_close(got["context_norm.mean"], own_mean)
+        assert not torch.allclose(got["context_norm.mean"], want["context_norm.mean"])
+        runner = child.env_runner.module.state_dict()
+        torch.testing.assert_close(runner["actor.0.weight"], want["actor.0.weight"])
+    finally:
+        child.stop()

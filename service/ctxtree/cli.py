@@ -17,11 +17,14 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from ctxtree.contexts import sample_contexts
     from ctxtree.job import check_tree, load_job
     from ctxtree.summary import job_summary
+    from ctxtree.training import check_algorithm_config
 
     job = load_job(args.job)
     check_tree(job)
+    check_algorithm_config(job, sample_contexts(job.contexts))
     print(job_summary(job))
     return EXIT_OK
 

@@ -27,6 +27,7 @@ from ctxtree.job import check_tree
 from ctxtree.node_trainable import train_node
 from ctxtree.policy import load_module
 from ctxtree.ray_session import start_ray
+from ctxtree.training import check_algorithm_config
 from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
 ROOT_ID = "0"
@@ -79,9 +80,10 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
             directory that holds another job.
     """
     check_tree(job)
+    contexts = sample_contexts(job.contexts)
+    check_algorithm_config(job, contexts)
     store = TreeStore(run_dir)
     resumed = store.check_job(job)
-    contexts = sample_contexts(job.contexts)
     state = store.read_tree() if resumed else _new_tree(job, contexts)
     if not resumed:
         store.write_job(job)

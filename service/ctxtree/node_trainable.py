@@ -25,6 +25,8 @@ from ctxtree.policy import load_module
 from ctxtree.training import build_algorithm_config, train_policy
 
 CHECKPOINT_EVERY = 5
+# Fault injection for tests and drills: comma-separated node ids whose trials raise at start.
+FAULT_ENV = "CTXTREE_FAULT_NODES"
 # Buffers that describe the child's own data and must not come from the parent.
 OWN_BUFFERS = ("context_norm.", "state_moment")
 
@@ -68,6 +70,8 @@ def train_node(
         plan: node id -> {"context_ids", "parent_checkpoint"} for this level's nodes.
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if config["node_id"] in os.environ.get(FAULT_ENV, "").split(","):
+        raise RuntimeError(f"fault injected into node {config['node_id']} ({FAULT_ENV})")
     job = JobConfig.model_validate(job_data)
     node = plan[config["node_id"]]
     contexts = ContextSet.from_payload(contexts_payload).subset(node["context_ids"])

@@ -93,11 +93,17 @@ def _check_out(out: Path) -> None:
 
 def train_single_policy(request: TrainRequest) -> TrainSummary:
     """Train, checkpoint and greedily evaluate one policy on all of the job's contexts."""
-    from ctxtree.training import build_algorithm_config, learner_embeddings, train_policy
+    from ctxtree.training import (
+        build_algorithm_config,
+        check_algorithm_config,
+        learner_embeddings,
+        train_policy,
+    )
 
     job, out = request.job, Path(request.out)
     _check_out(out)
     contexts = sample_contexts(job.contexts)
+    check_algorithm_config(job, contexts)
     start_ray(request.address)
     architecture = request.architecture or job.training.architecture
     algorithm = request.algorithm or job.training.algorithm

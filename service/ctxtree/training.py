@@ -30,7 +30,7 @@ from ray.rllib.utils.metrics import (
     NUM_MODULE_STEPS_TRAINED_LIFETIME,
 )
 
-from ctxtree.config import JobConfig
+from ctxtree.config import ConfigError, JobConfig
 from ctxtree.contexts import ContextSet
 from ctxtree.envs import env_config, register_envs
 from ctxtree.models.a2c import A2CConfig
@@ -202,6 +202,24 @@ def build_algorithm_config(
             use_kl_loss=False,
         )
     return cfg
+
+
+def check_algorithm_config(job: JobConfig, contexts: ContextSet) -> None:
+    """Let RLlib validate the job's algorithm config before anything starts (no Ray needed).
+
+    Raises:
+        ConfigError: naming ``training`` and RLlib's complaint.
+    """
+    config = build_algorithm_config(job=job, contexts=contexts)
+    try:
+        config.validate()
+    except ValueError as err:
+        message = str(err).split("\n")[0]
+        raise ConfigError(
+            f"training.{job.training.algorithm}",
+            job.training.algorithm,
+            f"RLlib refuses the resolved config: {message}",
+        ) from None
 
 
 @dataclass
