@@ -1,15 +1,17 @@
 """Fan-out: 2 and 4 sibling nodes under one Tuner vs the same trials one after another.
 
 Each trial is ctxtree's node trainable (PPO, F1 critic) on the Figure 2 toy job with the same
-budget. Parallel efficiency = sequential / (parallel x min(CPUs, trials)); target on 2 CPUs:
+budget; one untimed warm-up Tuner first (the first trials of a Ray session pay worker start-up
+and imports). Parallel efficiency = sequential / (parallel x min(CPUs, trials)); target on 2 CPUs:
 >= 0.85. Both sides include Tune's start-up per Tuner, as a driver level does.
 
-    python bench/fanout.py [--env-steps 6000]
+    python bench/fanout.py [--env-steps 12000]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +24,8 @@ from ctxtree.contexts import sample_contexts
 from ctxtree.job import parse_job
 from ctxtree.node_trainable import train_node
 from ctxtree.ray_session import LOCAL_CPUS, start_ray
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from common import write_result
 
@@ -52,12 +56,14 @@ def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
     results = tuner.fit()
     elapsed = time.perf_counter() - start
     assert not results.errors, results.errors
+    in_trial = [r.metrics["now"] - r.metrics["trial_start"] for r in results]
+    print(f"  {name}: {elapsed:.1f}s wall, in-trial {', '.join(f'{t:.1f}s' for t in in_trial)}")
     return elapsed
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env-steps", type=int, default=6000)
+    parser.add_argument("--env-steps", type=int, default=12000)
     args = parser.parse_args()
     data = yaml.safe_load(JOB.read_text())
     data["training"]["env_steps"] = args.env_steps
@@ -67,6 +73,7 @@ def main() -> None:
     cpus = int(ray.cluster_resources().get("CPU", LOCAL_CPUS))
     details: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as storage:
+        fit(job, contexts, ["warm-up"], storage, "warm-up")  # Ray worker start-up, imports
         for n in (2, 4):
             ids = [f"0.{j}" for j in range(n)]
             parallel = fit(job, contexts, ids, storage, f"par{n}")
