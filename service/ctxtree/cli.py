@@ -78,6 +78,13 @@ def _cmd_tree(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_status(args: argparse.Namespace) -> int:
+    from ctxtree.run_status import render_status
+
+    print(render_status(args.run_dir, as_json=args.json))
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ctxtree", description="Contextual RL with value-embedding clustering on Ray."
@@ -107,6 +114,10 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tree", help="print a run's cluster tree")
     p.add_argument("run_dir", help="run directory or URI")
     p.set_defaults(func=_cmd_tree)
+    p = sub.add_parser("status", help="which nodes are done, running, pending or failed")
+    p.add_argument("run_dir", help="run directory or URI")
+    p.add_argument("--json", action="store_true", help="one JSON object per node")
+    p.set_defaults(func=_cmd_status)
     return parser
 
 

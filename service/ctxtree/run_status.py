@@ -1,0 +1,111 @@
+"""``ctxtree status``: where a run stands, from its Parquet tree and Tune's live trial files.
+
+Nodes stored as done or failed are read from ``nodes.parquet``; a pending node whose Tune
+trial has reported is *running*, with the env steps and return of its latest report (read
+from the trial's ``result.json`` under ``<run_dir>/tune/level-<d>/``), so the command is
+useful while a job runs, locally or from any machine that sees the run directory.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import pyarrow.fs as pafs
+
+from ctxtree.tree_store import TreeStore
+
+
+@dataclass(frozen=True)
+class NodeStatus:
+    """One node's state for ``ctxtree status``."""
+
+    node_id: str
+    status: str
+    contexts: int
+    env_steps: int
+    best_return: float | None
+    detail: str
+
+
+def _live_reports(store: TreeStore, depth: int) -> dict[str, dict]:
+    """node id -> latest trial report of the level-``depth`` Tuner (empty if none yet)."""
+    base = f"{store.tune_storage()}/level-{depth}"
+    fs, root = pafs.FileSystem.from_uri(base if "://" in base else Path(base).as_uri())
+    selector = pafs.FileSelector(root, recursive=True, allow_not_found=True)
+    reports: dict[str, dict] = {}
+    for info in fs.get_file_info(selector):
+        if not info.path.endswith("/result.json"):
+            continue
+        with fs.open_input_stream(info.path) as src:
+            lines = [ln for ln in src.read().decode().splitlines() if ln.strip()]
+        rows = [json.loads(ln) for ln in lines]
+        if rows:
+            best = max((r.get("return_mean", -math.inf) for r in rows), default=None)
+            reports[rows[-1]["node_id"]] = {**rows[-1], "best_return": best}
+    return reports
+
+
+def run_status(run_dir: str) -> list[NodeStatus]:
+    """Every stored node with its status: done, failed, running (trial reporting) or pending."""
+    store = TreeStore(run_dir)
+    state = store.read_tree()
+    best = {}
+    for row in state.history:
+        value = row["return_mean"]
+        if value is not None and math.isfinite(value):
+            best[row["node_id"]] = max(best.get(row["node_id"], -math.inf), value)
+    depths = {n.depth for n in state.pending()}
+    live = {k: v for d in depths for k, v in _live_reports(store, d).items()}
+    out = []
+    for node in sorted(state.nodes.values(), key=lambda n: (n.depth, n.node_id)):
+        if node.status == "pending" and node.node_id in live:
+            r = live[node.node_id]
+            out.append(
+                NodeStatus(
+                    node.node_id,
+                    "running",
+                    node.n_contexts,
+                    int(r.get("env_steps", 0)),
+                    r.get("best_return"),
+                    f"iteration {int(r.get('iteration', 0))}",
+                )
+            )
+            continue
+        detail = node.error or node.split_reason or ""
+        out.append(
+            NodeStatus(
+                node.node_id,
+                node.status,
+                node.n_contexts,
+                node.env_steps,
+                best.get(node.node_id),
+                detail,
+            )
+        )
+    return out
+
+
+def render_status(run_dir: str, *, as_json: bool = False) -> str:
+    """The status table (or JSON lines) for a run directory."""
+    rows = run_status(run_dir)
+    if as_json:
+        return "\n".join(json.dumps(asdict(r)) for r in rows)
+    if not rows:
+        return f"{run_dir}: no tree stored yet"
+    lines = [
+        f"{'node':<12}{'status':<10}{'contexts':>9}{'env steps':>11}{'best return':>13}  detail"
+    ]
+    for r in rows:
+        best = f"{r.best_return:.2f}" if r.best_return is not None else "-"
+        lines.append(
+            f"{r.node_id:<12}{r.status:<10}{r.contexts:>9}{r.env_steps:>11}{best:>13}  {r.detail}"
+        )
+    counts = {s: sum(r.status == s for r in rows) for s in ("done", "running", "pending", "failed")}
+    lines.append(
+        ", ".join(f"{v} {k}" for k, v in counts.items())
+        + f"; {sum(r.env_steps for r in rows)} env steps so far"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,158 @@
+"""A real two-node Ray cluster (deploy/local_cluster.sh, token auth on) and `ray job submit`."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import ROOT
+
+SCRIPT = ROOT / "deploy" / "local_cluster.sh"
+JOB = ROOT / "jobs" / "demo-toy.yaml"
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    state = tmp_path_factory.mktemp("cluster")
+    subprocess.run(["bash", str(SCRIPT), "start", str(state)], check=True, timeout=300)
+    env = dict(os.environ)
+    for line in (state / "env").read_text().splitlines():
+        key, value = line.removeprefix("export ").split("=", 1)
+        env[key] = value
+    env["RAY_USAGE_STATS_ENABLED"] = "0"
+    yield state, env
+    subprocess.run(["bash", str(SCRIPT), "stop", str(state)], check=False, timeout=120)
+
+
+def _ray(env, *args: str, timeout: float = 900) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [shutil.which("ray") or "ray", *args],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def _submit(env, run_dir: Path, *extra: str) -> subprocess.CompletedProcess:
+    return _ray(
+        env,
+        "job",
+        "submit",
+        "--working-dir",
+        ".",
+        *extra,
+        "--",
+        "python",
+        "-m",
+        "ctxtree",
+        "run",
+        str(JOB),
+        "--run-dir",
+        str(run_dir),
+    )
+
+
+def _wait_for_level_1(run_dir: Path, timeout: float = 600) -> None:
+    deadline = time.time() + timeout
+    level = run_dir / "tune" / "level-1"
+    while time.time() < deadline:
+        if level.exists() and any(level.rglob("result.json")):
+            return
+        time.sleep(0.5)
+    raise TimeoutError("level 1 never started")
+
+
+def _job_id(out: str) -> str:
+    return next(w.strip("'") for w in out.split() if w.strip("'").startswith("raysubmit_"))
+
+
+def test_submitted_job_builds_the_tree_on_both_nodes(cluster, tmp_path):
+    _, env = cluster
+    run_dir = tmp_path / "run"
+    proc = _submit(env, run_dir)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "succeeded" in proc.stdout + proc.stderr
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
+    assert nodes.loc["0.0", "ray_node_id"] != nodes.loc["0.1", "ray_node_id"]
+
+
+def test_requests_without_the_token_are_refused(cluster):
+    state, env = cluster
+    url = env["RAY_ADDRESS"] + "/api/jobs/"
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(url, timeout=30)
+    assert refused.value.code == 401
+    token = (state / "token").read_text().strip()
+    ok = urllib.request.urlopen(
+        urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"}), timeout=30
+    )
+    assert ok.status == 200 and isinstance(json.loads(ok.read()), list)
+    wrong = {k: v for k, v in env.items() if k != "RAY_AUTH_TOKEN_PATH"}
+    wrong["RAY_AUTH_TOKEN"] = "0" * 64
+    proc = _ray(wrong, "job", "submit", "--", "echo", "should-not-run", timeout=120)
+    assert proc.returncode != 0 and "should-not-run" not in proc.stdout
+    assert "token" in (proc.stdout + proc.stderr).lower()
+
+
+def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path):
+    _, env = cluster
+    run_dir = tmp_path / "run"
+    first = _submit(env, run_dir, "--no-wait")
+    assert first.returncode == 0, first.stderr[-2000:]
+    job_id = _job_id(first.stdout + first.stderr)
+    _wait_for_level_1(run_dir)
+    live = subprocess.run(
+        ["python", "-m", "ctxtree", "status", str(run_dir)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
+    assert "running" in live and "0.1" in live, live
+    stop = _ray(env, "job", "stop", job_id, timeout=180)
+    assert stop.returncode == 0, stop.stderr[-2000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert nodes.loc["0", "status"] == "done" and set(nodes.status) <= {"done", "pending"}
+    root = nodes.loc["0"]
+    again = _submit(env, run_dir)
+    assert again.returncode == 0, again.stdout[-3000:]
+    assert "resuming" in again.stdout + again.stderr
+    after = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (after.status == "done").all() and len(after) == 3
+    assert after.loc["0", "checkpoint"] == root.checkpoint
+    assert after.loc["0", "trial_end"] == root.trial_end
+
+
+def test_losing_the_worker_node_mid_level_is_survived(cluster, tmp_path):
+    state, env = cluster
+    run_dir = tmp_path / "run"
+    first = _submit(env, run_dir, "--no-wait")
+    assert first.returncode == 0, first.stderr[-2000:]
+    job_id = _job_id(first.stdout + first.stderr)
+    _wait_for_level_1(run_dir)
+    subprocess.run(["bash", str(SCRIPT), "stop-worker", str(state)], check=True, timeout=60)
+    deadline = time.time() + 900
+    status = ""
+    while time.time() < deadline:
+        res = _ray(env, "job", "status", job_id, timeout=60)
+        status = res.stdout + res.stderr  # the ray CLI logs its answer to stderr
+        if "SUCCEEDED" in status or "FAILED" in status:
+            break
+        time.sleep(2)
+    assert "SUCCEEDED" in status, _ray(env, "job", "logs", job_id).stdout[-4000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
