@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import time
 import urllib.error
 import urllib.request
@@ -115,7 +116,7 @@ def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path
     job_id = _job_id(first.stdout + first.stderr)
     _wait_for_level_1(run_dir)
     live = subprocess.run(
-        ["python", "-m", "ctxtree", "status", str(run_dir)],
+        [sys.executable, "-m", "ctxtree", "status", str(run_dir)],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -149,10 +150,10 @@ def test_losing_the_worker_node_mid_level_is_survived(cluster, tmp_path):
     status = ""
     while time.time() < deadline:
         res = _ray(env, "job", "status", job_id, timeout=60)
-        status = res.stdout + res.stderr  # the ray CLI logs its answer to stderr
-        if "SUCCEEDED" in status or "FAILED" in status:
+        status = (res.stdout + res.stderr).lower()  # the ray CLI logs its answer to stderr
+        if "succeeded" in status or "failed" in status:
             break
         time.sleep(2)
-    assert "SUCCEEDED" in status, _ray(env, "job", "logs", job_id).stdout[-4000:]
+    assert "succeeded" in status, _ray(env, "job", "logs", job_id).stdout[-4000:]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert (nodes.status == "done").all() and len(nodes) == 3

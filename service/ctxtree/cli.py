@@ -85,6 +85,20 @@ def _cmd_status(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from ctxtree.composite import CompositePolicy
+    from ctxtree.serve import serve_forever
+
+    try:
+        CompositePolicy.load(args.run_dir)  # refuse an unfinished tree before Ray starts
+    except (ValueError, OSError) as err:
+        raise ConfigError("run_dir", args.run_dir, str(err)) from None
+    serve_forever(
+        args.run_dir, host=args.host, port=args.port, address=args.address, max_batch=args.max_batch
+    )
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ctxtree", description="Contextual RL with value-embedding clustering on Ray."
@@ -118,6 +132,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", help="run directory or URI")
     p.add_argument("--json", action="store_true", help="one JSON object per node")
     p.set_defaults(func=_cmd_status)
+    p = sub.add_parser("serve", help="serve a run's composite policy over HTTP (Ray Serve)")
+    p.add_argument("run_dir", help="run directory or URI of a finished run")
+    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--max-batch", type=int, default=4096, help="largest batch per request")
+    p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
+    p.set_defaults(func=_cmd_serve)
     return parser
 
 

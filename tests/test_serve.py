@@ -1,0 +1,173 @@
+"""The composite policy: routing, batched acting, and `ctxtree serve` over real HTTP."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+import yaml
+
+from ctxtree.composite import CompositePolicy
+from ctxtree.serve import PayloadError, parse_act_payload
+from ctxtree.tree_store import TreeStore
+
+from conftest import JOBS
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("served")
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 6000
+    job = tmp / "toy.yaml"
+    job.write_text(yaml.safe_dump(data))
+    out = tmp / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ctxtree", "run", str(job), "--run-dir", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+def test_training_contexts_reach_the_leaf_that_holds_them(run_dir):
+    policy = CompositePolicy.load(run_dir)
+    state = TreeStore(str(run_dir)).read_tree()
+    contexts = TreeStore(str(run_dir)).read_contexts()
+    row = {int(c): i for i, c in enumerate(contexts.ids)}
+    for leaf in state.leaves():
+        routed = policy.route(contexts.observed[[row[c] for c in leaf.members]])
+        assert set(routed) == {leaf.node_id}
+
+
+def test_unseen_contexts_near_a_cluster_reach_it(run_dir):
+    policy = CompositePolicy.load(run_dir)
+    state = TreeStore(str(run_dir)).read_tree()
+    contexts = TreeStore(str(run_dir)).read_contexts()
+    for leaf in state.leaves():
+        members = contexts.subset(leaf.members).observed
+        centre = members.mean(axis=0) + np.array([0.2, 0.01], dtype=np.float32)
+        assert policy.route(centre[None])[0] == leaf.node_id
+    # a context never seen: c1 = 0 (between the groups) with c2 = 4 goes to the c2 = 4 leaf
+    low = next(n for n in state.leaves() if contexts.subset(n.members).params["c2"][0] < 4.5)
+    assert policy.route(np.array([[0.0, 4.0]], np.float32))[0] == low.node_id
+
+
+def test_act_uses_each_rows_leaf_policy(run_dir):
+    policy = CompositePolicy.load(run_dir)
+    contexts = TreeStore(str(run_dir)).read_contexts()
+    obs = np.random.default_rng(0).uniform(size=(8, 3)).astype(np.float32)
+    ctx = contexts.observed[[0, 1, 10, 11, 20, 21, 30, 31]]
+    result = policy.act(obs, ctx)
+    for i, leaf in enumerate(result.leaves):
+        alone = policy.policy(leaf).act(obs[i : i + 1], ctx[i : i + 1])
+        assert result.actions[i] == alone[0]
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "needle"),
+    [
+        (b"not json", 400, "JSON"),
+        (b"[1, 2]", 400, "object"),
+        (b'{"context": [[1, 2]]}', 400, "missing field 'obs'"),
+        (b'{"obs": [[1, 2]], "context": [[1, 2]]}', 422, "shape"),
+        (b'{"obs": [[1, 2, NaN]], "context": [[1, 2]]}', 422, "NaN"),
+        (b'{"obs": [[1, 2, 3]], "context": [[1, 2], [3, 4]]}', 422, "1 observations but 2"),
+        (b'{"obs": [["a", 2, 3]], "context": [[1, 2]]}', 422, "numeric"),
+        (json.dumps({"obs": [[0, 0, 0]] * 9, "context": [[0, 0]] * 9}).encode(), 413, "limit"),
+    ],
+)
+def test_bad_payloads_are_refused(body, status, needle):
+    with pytest.raises(PayloadError) as err:
+        parse_act_payload(body, obs_shape=(3,), context_dim=2, max_batch=8)
+    assert err.value.status == status and needle in err.value.message
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _post(url: str, payload: bytes) -> tuple[int, dict]:
+    req = urllib.request.Request(url, data=payload, method="POST")
+    try:
+        with urllib.request.urlopen(req, timeout=30) as resp:
+            return resp.status, json.loads(resp.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def test_http_endpoint_matches_the_python_api(run_dir):
+    port = _free_port()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ctxtree",
+            "serve",
+            str(run_dir),
+            "--port",
+            str(port),
+            "--max-batch",
+            "512",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                with urllib.request.urlopen(base + "/tree", timeout=5) as resp:
+                    tree = json.loads(resp.read())
+                break
+            except (urllib.error.URLError, ConnectionError):
+                assert time.time() < deadline and proc.poll() is None, proc.stderr.read()
+                time.sleep(1)
+        stored = TreeStore(str(run_dir)).read_tree()
+        assert tree["leaves"] == sorted(n.node_id for n in stored.leaves())
+        assert tree["context_dim"] == 2 and tree["obs_shape"] == [3]
+        policy = CompositePolicy.load(run_dir)
+        rng = np.random.default_rng(1)
+        obs = rng.uniform(size=(64, 3)).astype(np.float32)
+        ctx = np.concatenate([rng.normal([-5, 4], 0.2, (32, 2)), rng.normal([5, 5], 0.2, (32, 2))])
+        ctx = ctx.astype(np.float32)
+        status, answer = _post(
+            base + "/act", json.dumps({"obs": obs.tolist(), "context": ctx.tolist()}).encode()
+        )
+        assert status == 200
+        expected = policy.act(obs, ctx)
+        assert answer["actions"] == expected.actions.tolist()
+        assert answer["leaves"] == [str(x) for x in expected.leaves]
+        for body, code in [
+            (b"{", 400),
+            (b'{"obs": [[1, 2]], "context": [[1, 2]]}', 422),
+            (json.dumps({"obs": [[0, 0, 0]] * 600, "context": [[0, 0]] * 600}).encode(), 413),
+        ]:
+            assert _post(base + "/act", body)[0] == code
+        one = json.dumps({"obs": [[0.5, 0.5, 0.0]], "context": [[-5.0, 4.0]]}).encode()
+        answered = sum(_post(base + "/act", one)[0] == 200 for _ in range(1000))
+        assert answered == 1000
+        assert proc.poll() is None  # still serving after the bad payloads and the load
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
