@@ -6,6 +6,8 @@ export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export PYTHONUNBUFFERED := 1
 export RAY_USAGE_STATS_ENABLED := 0
+# The venv's tools (ray, python) first, as an activated venv would have them.
+export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
 .PHONY: setup demo test test-slow lint bench
 
@@ -30,4 +32,7 @@ test-slow: setup
 
 bench: setup
 	$(PY) bench/envs.py
-	$(PY) bench/train_throughput.py
+	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
+	$(PY) bench/fanout.py
+	$(PY) bench/tree_scale.py
+	$(PY) bench/serve.py

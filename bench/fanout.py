@@ -22,7 +22,7 @@ from ray import tune
 
 from ctxtree.contexts import sample_contexts
 from ctxtree.job import parse_job
-from ctxtree.node_trainable import train_node
+from ctxtree.node_trainable import level_trainable
 from ctxtree.ray_session import LOCAL_CPUS, start_ray
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -38,15 +38,7 @@ def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
     plan = {
         nid: {"context_ids": contexts.ids.tolist(), "parent_checkpoint": None} for nid in node_ids
     }
-    trainable = tune.with_resources(
-        tune.with_parameters(
-            train_node,
-            job_data=job.model_dump(mode="json", by_alias=True),
-            contexts_payload=contexts.to_payload(),
-            plan=plan,
-        ),
-        {"cpu": 1},
-    )
+    trainable = level_trainable(job=job, contexts=contexts, plan=plan)
     tuner = tune.Tuner(
         trainable,
         param_space={"node_id": tune.grid_search(node_ids)},

@@ -24,19 +24,21 @@ JOB = ROOT / "jobs" / "demo-toy.yaml"
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     state = tmp_path_factory.mktemp("cluster")
-    subprocess.run(["bash", str(SCRIPT), "start", str(state)], check=True, timeout=300)
-    env = dict(os.environ)
+    # the venv's `ray` and `python3`, also when the venv is not activated (as in CI)
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    env = {**os.environ, "PATH": path}
+    subprocess.run(["bash", str(SCRIPT), "start", str(state)], check=True, timeout=300, env=env)
     for line in (state / "env").read_text().splitlines():
         key, value = line.removeprefix("export ").split("=", 1)
         env[key] = value
     env["RAY_USAGE_STATS_ENABLED"] = "0"
     yield state, env
-    subprocess.run(["bash", str(SCRIPT), "stop", str(state)], check=False, timeout=120)
+    subprocess.run(["bash", str(SCRIPT), "stop", str(state)], check=False, timeout=120, env=env)
 
 
 def _ray(env, *args: str, timeout: float = 900) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [shutil.which("ray") or "ray", *args],
+        [shutil.which("ray", path=env["PATH"]) or "ray", *args],
         env=env,
         cwd=ROOT,
         capture_output=True,
@@ -145,7 +147,9 @@ def test_losing_the_worker_node_mid_level_is_survived(cluster, tmp_path):
     assert first.returncode == 0, first.stderr[-2000:]
     job_id = _job_id(first.stdout + first.stderr)
     _wait_for_level_1(run_dir)
-    subprocess.run(["bash", str(SCRIPT), "stop-worker", str(state)], check=True, timeout=60)
+    subprocess.run(
+        ["bash", str(SCRIPT), "stop-worker", str(state)], check=True, timeout=60, env=env
+    )
     deadline = time.time() + 900
     status = ""
     while time.time() < deadline:

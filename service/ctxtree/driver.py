@@ -24,7 +24,7 @@ from ctxtree.clustering import SplitDecision, decide_split
 from ctxtree.config import JobConfig
 from ctxtree.contexts import ContextSet, sample_contexts
 from ctxtree.job import check_tree
-from ctxtree.node_trainable import train_node
+from ctxtree.node_trainable import level_trainable
 from ctxtree.policy import load_module
 from ctxtree.ray_session import start_ray
 from ctxtree.training import check_algorithm_config
@@ -184,15 +184,7 @@ def _tuner(
     storage = store.tune_storage()
     name = f"level-{level[0].depth}"
     plan = {n.node_id: _trial_plan(job, n, state) for n in level}
-    trainable = tune.with_resources(
-        tune.with_parameters(
-            train_node,
-            job_data=job.model_dump(mode="json", by_alias=True),
-            contexts_payload=contexts.to_payload(),
-            plan=plan,
-        ),
-        {"cpu": 1},
-    )
+    trainable = level_trainable(job=job, contexts=contexts, plan=plan)
     experiment = f"{storage}/{name}"
     if tune.Tuner.can_restore(experiment):
         log(f"restoring interrupted level {level[0].depth} from {experiment}")

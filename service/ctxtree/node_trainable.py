@@ -109,3 +109,16 @@ def train_node(
 def _reached(job: JobConfig, row: dict[str, float]) -> bool:
     stop = job.tree.stop_return
     return stop is not None and row["return_mean"] >= stop
+
+
+def level_trainable(*, job: JobConfig, contexts: ContextSet, plan: dict[str, dict[str, Any]]):
+    """:func:`train_node` bound to a level's job, contexts and plan, at 1 CPU per trial."""
+    return tune.with_resources(
+        tune.with_parameters(
+            train_node,
+            job_data=job.model_dump(mode="json", by_alias=True),
+            contexts_payload=contexts.to_payload(),
+            plan=plan,
+        ),
+        {"cpu": 1},
+    )
