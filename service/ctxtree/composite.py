@@ -94,23 +94,41 @@ class CompositePolicy:
             self._policies[node_id] = GreedyPolicy.load(self.nodes[node_id].checkpoint)
         return self._policies[node_id]
 
-    def _descend(self, context: np.ndarray) -> str:
-        node = self.root
-        while self.children[node]:
-            if node not in self._modules:
-                self._modules[node] = load_module(self.nodes[node].checkpoint)
-            emb = self._modules[node].context_embeddings(context[None], metric=self.metric)[0]
+    def _module(self, node_id: str):
+        if node_id not in self._modules:
+            self._modules[node_id] = load_module(self.nodes[node_id].checkpoint)
+        return self._modules[node_id]
+
+    def _descend(self, contexts: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+        """Route ``contexts[rows]`` down the tree, one batched embedding per visited node."""
+        frontier = [(self.root, rows)]
+        while frontier:
+            node, idx = frontier.pop()
             kids = self.children[node]
-            dist = [np.sum((emb - np.asarray(k.centroid)) ** 2) for k in kids]
-            node = kids[int(np.argmin(dist))].node_id
-        return node
+            if not kids:
+                out[idx] = node
+                continue
+            emb = self._module(node).context_embeddings(contexts[idx], metric=self.metric)
+            centres = np.stack([np.asarray(k.centroid, dtype=np.float32) for k in kids])
+            choice = ((emb[:, None, :] - centres[None]) ** 2).sum(-1).argmin(axis=1)
+            frontier += [
+                (k.node_id, idx[choice == j]) for j, k in enumerate(kids) if np.any(choice == j)
+            ]
 
     def route(self, contexts: np.ndarray) -> np.ndarray:
         """Leaf id for each context vector (training contexts by membership, else descent)."""
         contexts = np.asarray(contexts, dtype=np.float32).reshape(-1, self.context_dim)
-        return np.array(
-            [self.known.get(c.tobytes()) or self._descend(c) for c in contexts], dtype=object
-        )
+        out = np.empty(len(contexts), dtype=object)
+        unknown = []
+        for i, c in enumerate(contexts):
+            leaf = self.known.get(c.tobytes())
+            if leaf is None:
+                unknown.append(i)
+            else:
+                out[i] = leaf
+        if unknown:
+            self._descend(contexts, np.array(unknown), out)
+        return out
 
     def act(self, obs: np.ndarray, context: np.ndarray) -> ActResult:
         """Greedy actions for a batch of states and contexts, each from its leaf's policy."""
