@@ -94,3 +94,24 @@ def test_large_nodes_use_a_silhouette_sample():
     part = partition(x, ClusteringConfig(k=2, silhouette_sample=100))
     assert np.isnan(part.sample_silhouettes).sum() == 700
     assert part.silhouette > 0.9 and part.child_silhouette(0) > 0.9
+
+
+def test_direct_partition_follows_the_raw_scale_unless_standardised():
+    from sklearn.metrics import adjusted_rand_score
+
+    from ctxtree.clustering import direct_partition
+
+    rng = np.random.default_rng(0)
+    # feature 0: two far groups (+-100); feature 1: two close but tight groups (+-1)
+    x = np.column_stack(
+        [
+            np.repeat([-100.0, 100.0], 40) + rng.normal(0, 20, 80),
+            np.tile(np.repeat([-1.0, 1.0], 20), 2) + rng.normal(0, 0.05, 80),
+        ]
+    )
+    by_f0 = np.repeat([0, 1], 40)
+    by_f1 = np.tile(np.repeat([0, 1], 20), 2)
+    raw = direct_partition(x, ClusteringConfig(k=2))
+    std = direct_partition(x, ClusteringConfig(k=2), standardize=True)
+    assert adjusted_rand_score(by_f0, raw.labels) == 1.0
+    assert adjusted_rand_score(by_f1, std.labels) == 1.0

@@ -249,3 +249,32 @@ def test_children_start_from_the_parent_weights_but_keep_their_own_statistics(ra
         torch.testing.assert_close(runner["actor.0.weight"], want["actor.0.weight"])
     finally:
         child.stop()
+
+
+def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
+    from ray import tune
+
+    from ctxtree.contexts import sample_contexts
+    from ctxtree.job import parse_job
+    from ctxtree.models.f0 import F0Module
+    from ctxtree.node_trainable import level_trainable
+
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 1000
+    job = parse_job(data)
+    contexts = sample_contexts(job.contexts)
+    plan = {
+        "base": {
+            "context_ids": contexts.ids.tolist(),
+            "parent_checkpoint": None,
+            "architecture": "f0",
+        }
+    }
+    tuner = tune.Tuner(
+        level_trainable(job=job, contexts=contexts, plan=plan),
+        param_space={"node_id": tune.grid_search(["base"])},
+        run_config=tune.RunConfig(storage_path=str(tmp_path), name="f0", verbose=0),
+    )
+    result = tuner.fit()[0]
+    assert result.error is None and result.metrics["env_steps"] >= 1000
+    assert isinstance(load_module(result.checkpoint.path), F0Module)

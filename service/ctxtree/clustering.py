@@ -159,3 +159,17 @@ def decide_split(
             None,
         )
     return SplitDecision(True, f"{why}: K={part.k} (silhouette {part.silhouette:.3f})", value, part)
+
+
+def direct_partition(
+    contexts: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1, standardize: bool = False
+) -> Partition | None:
+    """pi_direct-cluster's clustering: the same K choice, on the raw context vectors.
+
+    The paper clusters the raw contexts (``standardize=False``); standardising each feature
+    first is offered as an option.
+    """
+    x = np.asarray(contexts, dtype=np.float64)
+    if standardize:
+        x = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
+    return partition(x, cfg, min_size=min_size)

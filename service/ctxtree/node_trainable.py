@@ -67,7 +67,8 @@ def train_node(
     Args:
         job_data: the validated job (JSON form).
         contexts_payload: the whole context set (ContextSet.to_payload()).
-        plan: node id -> {"context_ids", "parent_checkpoint"} for this level's nodes.
+        plan: node id -> {"context_ids", "parent_checkpoint", optional "architecture"
+            (default "f1")} for the nodes of this Tuner.
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if config["node_id"] in os.environ.get(FAULT_ENV, "").split(","):
@@ -81,7 +82,9 @@ def train_node(
         "ray_node_id": ray.get_runtime_context().get_node_id(),
         "pid": os.getpid(),
     }
-    algo = build_algorithm_config(job=job, contexts=contexts, architecture="f1").build_algo()
+    architecture = node.get("architecture", "f1")  # Algorithm 1's nodes; baselines use f0
+    algo = build_algorithm_config(job=job, contexts=contexts, architecture=architecture)
+    algo = algo.build_algo()
     try:
         checkpoint = tune.get_checkpoint()
         if checkpoint is not None:
