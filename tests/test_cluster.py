@@ -81,6 +81,15 @@ def _job_id(out: str) -> str:
     return next(w.strip("'") for w in out.split() if w.strip("'").startswith("raysubmit_"))
 
 
+def _submit_until_level_1(env, run_dir: Path) -> str:
+    """Submit without waiting, return the job id once level 1 is training."""
+    first = _submit(env, run_dir, "--no-wait")
+    assert first.returncode == 0, first.stderr[-2000:]
+    job_id = _job_id(first.stdout + first.stderr)
+    _wait_for_level_1(run_dir)
+    return job_id
+
+
 def test_submitted_job_builds_the_tree_on_both_nodes(cluster, tmp_path):
     _, env = cluster
     run_dir = tmp_path / "run"
@@ -113,10 +122,7 @@ def test_requests_without_the_token_are_refused(cluster):
 def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path):
     _, env = cluster
     run_dir = tmp_path / "run"
-    first = _submit(env, run_dir, "--no-wait")
-    assert first.returncode == 0, first.stderr[-2000:]
-    job_id = _job_id(first.stdout + first.stderr)
-    _wait_for_level_1(run_dir)
+    job_id = _submit_until_level_1(env, run_dir)
     live = subprocess.run(
         [sys.executable, "-m", "ctxtree", "status", str(run_dir)],
         cwd=ROOT,
@@ -143,10 +149,7 @@ def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path
 def test_losing_the_worker_node_mid_level_is_survived(cluster, tmp_path):
     state, env = cluster
     run_dir = tmp_path / "run"
-    first = _submit(env, run_dir, "--no-wait")
-    assert first.returncode == 0, first.stderr[-2000:]
-    job_id = _job_id(first.stdout + first.stderr)
-    _wait_for_level_1(run_dir)
+    job_id = _submit_until_level_1(env, run_dir)
     subprocess.run(
         ["bash", str(SCRIPT), "stop-worker", str(state)], check=True, timeout=60, env=env
     )

@@ -100,7 +100,7 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
         train_level(job, store, contexts, level, state)  # train (one Tuner, in parallel)
         for node in level:
             if node.status == "done":
-                expand(job, store, contexts, node, state)  # embed, cluster, decide, fan out
+                expand(job, contexts, node, state)  # embed, cluster, decide, fan out
         store.write_tree(state)  # store after every level
     return _outcome(store, state)
 
@@ -136,9 +136,7 @@ def train_level(
         _record_trial(node, by_node.get(node.node_id), state)
 
 
-def expand(
-    job: JobConfig, store: TreeStore, contexts: ContextSet, node: NodeRecord, state: TreeState
-) -> None:
+def expand(job: JobConfig, contexts: ContextSet, node: NodeRecord, state: TreeState) -> None:
     """Embed a trained node's contexts with its critic, decide, and add its children."""
     members = contexts.subset(node.members)
     module = load_module(node.checkpoint)

@@ -80,7 +80,8 @@ def paired_comparison(
 class Episode:
     """One evaluation episode: which context, and the seed of its initial state."""
 
-    context_id: int
+    context_id: int | None
+    """None: the env draws the context at random, as in training."""
     seed: int
 
 
@@ -120,7 +121,8 @@ def run_episodes(
 
     returns = np.zeros(len(episodes))
     for i, ep in enumerate(episodes):
-        obs, _ = env.reset(seed=ep.seed, options={"context_id": ep.context_id})
+        pin = None if ep.context_id is None else {"context_id": ep.context_id}
+        obs, _ = env.reset(seed=ep.seed, options=pin)
         done = False
         while not done:
             action = act(obs[OBS][None], obs[CONTEXT][None])[0]

@@ -17,6 +17,7 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.spaces.space_utils import unsquash_action
 
 from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
+from ctxtree.evaluation import Episode, run_episodes
 
 MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
 
@@ -68,14 +69,6 @@ class GreedyPolicy:
 def greedy_returns(
     policy: GreedyPolicy, env: ContextualEnv, *, episodes: int, seed: int
 ) -> np.ndarray:
-    """Undiscounted returns of ``episodes`` greedy episodes, the first reset seeded."""
-    returns = np.zeros(episodes)
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        done = False
-        while not done:
-            action = policy.act(obs[OBS][None], obs[CONTEXT][None])[0]
-            obs, reward, terminated, truncated, _ = env.step(action)
-            returns[i] += reward
-            done = terminated or truncated
-    return returns
+    """Undiscounted returns of ``episodes`` greedy episodes on randomly drawn contexts,
+    episode i reset with seed ``seed + i``."""
+    return run_episodes(policy.act, env, [Episode(None, seed + i) for i in range(episodes)])
