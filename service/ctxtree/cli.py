@@ -1,4 +1,4 @@
-"""The ``ctxtree`` command: validate a job, write its context set, train one policy.
+"""The ``ctxtree`` command: validate, contexts, train, run, report, tree, status, serve.
 
 Exit codes: 0 done, 1 the job failed (everything it produced is stored), 2 bad input (nothing
 started). Results go to stdout; logs and errors go to stderr.
@@ -22,7 +22,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from ctxtree.summary import job_summary
     from ctxtree.training import check_algorithm_config
 
-    job = load_job(args.job)
+    job = load_job(args.job, overrides=args.set)
     check_tree(job)
     check_algorithm_config(job, sample_contexts(job.contexts))
     print(job_summary(job))
@@ -60,15 +60,34 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ctxtree.driver import run_job
     from ctxtree.job import load_job
+
+    job = load_job(args.job, overrides=args.set)
+    run_dir = args.run_dir or f"runs/{job.name}"
+    if job.experiment is not None:
+        from ctxtree.experiment import run_experiment
+        from ctxtree.report import headline
+
+        outcome = run_experiment(job, run_dir, address=args.address)
+        print(headline(run_dir))
+        return EXIT_OK if outcome.ok else EXIT_FAILED
+    from ctxtree.driver import run_job
     from ctxtree.tree_view import render_tree
 
-    job = load_job(args.job)
-    run_dir = args.run_dir or f"runs/{job.name}"
-    outcome = run_job(job, run_dir, address=args.address)
+    tree = run_job(job, run_dir, address=args.address)
     print(render_tree(run_dir))
-    return EXIT_OK if outcome.ok else EXIT_FAILED
+    return EXIT_OK if tree.ok else EXIT_FAILED
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ctxtree.report import write_report
+
+    try:
+        index = write_report(args.run_dir, out=args.out)
+    except (FileNotFoundError, ValueError) as err:
+        raise ConfigError("run_dir", args.run_dir, str(err)) from None
+    print(f"wrote {index}")
+    return EXIT_OK
 
 
 def _cmd_tree(args: argparse.Namespace) -> int:
@@ -106,6 +125,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("validate", help="check a job file; print a one-screen summary")
     p.add_argument("job", help="job YAML file")
+    _add_set(p)
     p.set_defaults(func=_cmd_validate)
     p = sub.add_parser("contexts", help="sample a job's context set and write it as Parquet")
     p.add_argument("job", help="job YAML file")
@@ -120,11 +140,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=50, help="greedy episodes at the end")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_train)
-    p = sub.add_parser("run", help="run Algorithm 1 (the cluster tree) for a job; resumable")
+    p = sub.add_parser(
+        "run", help="run Algorithm 1 (or, with an experiment section, the comparison); resumable"
+    )
     p.add_argument("job", help="job YAML file")
+    _add_set(p)
     p.add_argument("--run-dir", help="run directory or URI (default: runs/<job name>)")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("report", help="write a run's report (tables, plots, index.html)")
+    p.add_argument("run_dir", help="run directory (an experiment or a single tree)")
+    p.add_argument("--out", help="report directory (default: RUN_DIR/report)")
+    p.set_defaults(func=_cmd_report)
     p = sub.add_parser("tree", help="print a run's cluster tree")
     p.add_argument("run_dir", help="run directory or URI")
     p.set_defaults(func=_cmd_tree)
@@ -140,6 +167,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_serve)
     return parser
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a job field, VALUE as YAML (e.g. --set experiment.seeds=[0,1,2])",
+    )
 
 
 def _quiet_libraries() -> None:

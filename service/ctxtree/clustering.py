@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.cluster import DBSCAN, KMeans
-from sklearn.metrics import silhouette_samples
+from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score, silhouette_samples
 
 from ctxtree.tree_config import ClusteringConfig, TreeConfig
 
@@ -173,3 +173,37 @@ def direct_partition(
     if standardize:
         x = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
     return partition(x, cfg, min_size=min_size)
+
+
+@dataclass(frozen=True)
+class ClusterQuality:
+    """How well a clustering recovers the declared true groups."""
+
+    ari: float
+    """Adjusted Rand index (1: identical partitions, about 0: chance)."""
+    nmi: float
+    """Normalised mutual information (0..1)."""
+    pearson: float
+    """The paper's Pearson correlation, generalised: r between each context's true-group
+    indicators and their means over its cluster (the correlation ratio; equals |phi| for
+    two clusters and two groups, 0 when every cluster has the population's group mix)."""
+
+
+def cluster_quality(labels: np.ndarray, groups: np.ndarray) -> ClusterQuality:
+    """ARI, NMI and the paper's Pearson correlation of cluster ``labels`` to true ``groups``."""
+    labels, groups = np.asarray(labels), np.asarray(groups)
+    onehot = (groups[:, None] == np.unique(groups)[None, :]).astype(np.float64)
+    cluster_means = np.zeros_like(onehot)
+    for label in np.unique(labels):
+        rows = labels == label
+        cluster_means[rows] = onehot[rows].mean(axis=0)
+    # The cluster means are the least-squares fit of the indicators on the clusters, so
+    # r = sqrt(between-cluster / total sum of squares).
+    total = float(np.sum((onehot - onehot.mean(axis=0)) ** 2))
+    between = float(np.sum((cluster_means - onehot.mean(axis=0)) ** 2))
+    pearson = float(np.sqrt(between / total)) if total > 0 else 0.0
+    return ClusterQuality(
+        ari=float(adjusted_rand_score(groups, labels)),
+        nmi=float(normalized_mutual_info_score(groups, labels)),
+        pearson=pearson,
+    )

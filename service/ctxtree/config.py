@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from ctxtree.experiment_config import ExperimentConfig
 from ctxtree.training_config import TrainingConfig
 from ctxtree.tree_config import ClusteringConfig, TreeConfig
 
@@ -167,10 +168,13 @@ class JobConfig(_Section):
     """How context embeddings are clustered."""
     tree: TreeConfig = TreeConfig()
     """Algorithm 1's tree: split rule, depth, sizes, budgets."""
+    experiment: ExperimentConfig | None = None
+    """A comparison of methods; when present, ``ctxtree run`` runs it instead of the tree
+    alone."""
 
     def config_hash(self) -> str:
         """Stable hash of the validated config, stored with runs to refuse a changed job."""
-        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True)
+        blob = json.dumps(self.model_dump(mode="json", exclude_none=True), sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

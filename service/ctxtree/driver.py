@@ -123,13 +123,21 @@ def train_level(
     contexts: ContextSet,
     level: list[NodeRecord],
     state: TreeState,
+    *,
+    plan: dict[str, dict[str, Any]] | None = None,
 ) -> None:
-    """Train every node of one level as trials of one Tuner; record what each spent."""
+    """Train every node of one level as trials of one Tuner; record what each spent.
+
+    Args:
+        plan: node id -> trial plan (see :func:`ctxtree.node_trainable.train_node`); None
+            plans Algorithm 1's nodes (F1, per-node budget, parent init as configured).
+    """
     log(
         f"level {level[0].depth}: training {len(level)} node(s) "
         + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in level)
     )
-    tuner = _tuner(job, store, contexts, level, state)
+    plan = plan or {n.node_id: _trial_plan(job, n, state) for n in level}
+    tuner = _tuner(job, store, contexts, level, plan)
     results = tuner.fit()
     by_node = {r.config["node_id"]: r for r in results}
     for node in level:
@@ -176,12 +184,11 @@ def _tuner(
     store: TreeStore,
     contexts: ContextSet,
     level: list[NodeRecord],
-    state: TreeState,
+    plan: dict[str, dict[str, Any]],
 ) -> tune.Tuner:
     """The level's Tuner; restored when an earlier run of this level was interrupted."""
     storage = store.tune_storage()
     name = f"level-{level[0].depth}"
-    plan = {n.node_id: _trial_plan(job, n, state) for n in level}
     trainable = level_trainable(job=job, contexts=contexts, plan=plan)
     experiment = f"{storage}/{name}"
     if tune.Tuner.can_restore(experiment):

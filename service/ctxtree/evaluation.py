@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
+
 
 @dataclass(frozen=True)
 class Estimate:
@@ -110,23 +112,47 @@ def paired_episode_set(
 
 
 def run_episodes(
-    act: Callable[[np.ndarray, np.ndarray], np.ndarray], env, episodes: Sequence[Episode]
+    act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    envs: ContextualEnv | Sequence[ContextualEnv],
+    episodes: Sequence[Episode],
 ) -> np.ndarray:
     """Undiscounted returns of greedy episodes, each pinned to its context and seed.
 
-    ``act(obs, context)`` takes batches (1 x ...) and returns actions; ``env`` is a
-    :class:`ctxtree.envs.ContextualEnv`.
-    """
-    from ctxtree.envs import CONTEXT, OBS
+    With several envs, that many episodes run in lockstep and ``act`` gets them as one batch;
+    each episode's trajectory depends only on its own context, seed and the policy, so the
+    returns are those of running the episodes one by one.
 
+    Args:
+        act: batched ``act(obs, context)`` (B x ..., B x d) -> B actions.
+        envs: one :class:`ctxtree.envs.ContextualEnv` or several identical ones (slots).
+    """
+    slots = [envs] if isinstance(envs, ContextualEnv) else list(envs)
     returns = np.zeros(len(episodes))
-    for i, ep in enumerate(episodes):
+    queue = iter(range(len(episodes)))
+    running: dict[int, tuple[int, dict]] = {}  # slot -> (episode index, last obs)
+
+    def start(slot: int) -> None:
+        i = next(queue, None)
+        if i is None:
+            return
+        ep = episodes[i]
         pin = None if ep.context_id is None else {"context_id": ep.context_id}
-        obs, _ = env.reset(seed=ep.seed, options=pin)
-        done = False
-        while not done:
-            action = act(obs[OBS][None], obs[CONTEXT][None])[0]
-            obs, reward, terminated, truncated, _ = env.step(action)
+        obs, _ = slots[slot].reset(seed=ep.seed, options=pin)
+        running[slot] = (i, obs)
+
+    for slot in range(len(slots)):
+        start(slot)
+    while running:
+        order = list(running)
+        obs = np.stack([running[k][1][OBS] for k in order])
+        ctx = np.stack([running[k][1][CONTEXT] for k in order])
+        actions = act(obs, ctx)
+        for slot, action in zip(order, actions, strict=True):
+            i = running.pop(slot)[0]
+            nxt, reward, terminated, truncated, _ = slots[slot].step(action)
             returns[i] += reward
-            done = terminated or truncated
+            if terminated or truncated:
+                start(slot)
+            else:
+                running[slot] = (i, nxt)
     return returns

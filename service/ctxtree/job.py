@@ -26,6 +26,7 @@ def parse_job(data: Any) -> JobConfig:
     except ValidationError as err:
         raise first_error(err) from None
     check_contexts(job)
+    check_experiment(job)
     return job
 
 
@@ -47,8 +48,46 @@ def check_tree(job: JobConfig) -> None:
         )
 
 
-def load_job(path: str | Path) -> JobConfig:
-    """Read a job YAML file and validate it; see :func:`parse_job`."""
+def check_experiment(job: JobConfig) -> None:
+    """The experiment's methods must be runnable on the job (oracle needs true groups)."""
+    exp = job.experiment
+    if exp is None or exp.methods is None:
+        return
+    if "oracle" in exp.methods and not job.contexts.groups:
+        raise ConfigError(
+            "experiment.methods", exp.methods, "oracle needs true groups (contexts.groups)"
+        )
+    if "base_fair" in exp.methods and "algo1" not in exp.methods:
+        raise ConfigError(
+            "experiment.methods", exp.methods, "base_fair needs algo1 (its budget is algo1's)"
+        )
+
+
+def apply_overrides(data: Any, overrides: list[str]) -> Any:
+    """Set ``a.b.c=VALUE`` items (VALUE read as YAML) in a loaded job document.
+
+    Raises:
+        ConfigError: for an item that is not KEY=VALUE or a path through a non-mapping.
+    """
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ConfigError("--set", item, "expected KEY=VALUE, e.g. training.env_steps=5000")
+        node = data
+        parts = key.split(".")
+        for i, part in enumerate(parts[:-1]):
+            node = node.setdefault(part, {}) if isinstance(node, dict) else None
+            if not isinstance(node, dict):
+                raise ConfigError(".".join(parts[: i + 1]), node, "is not a mapping")
+        try:
+            node[parts[-1]] = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ConfigError(key, text, f"not a valid YAML value: {err}") from None
+    return data
+
+
+def load_job(path: str | Path, *, overrides: list[str] | None = None) -> JobConfig:
+    """Read a job YAML file, apply ``--set`` overrides and validate; see :func:`parse_job`."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -58,4 +97,8 @@ def load_job(path: str | Path) -> JobConfig:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise ConfigError("<file>", str(path), f"not valid YAML: {err}") from None
+    if overrides:
+        if not isinstance(data, dict):
+            raise ConfigError("<root>", type(data).__name__, "a job file must be a YAML mapping")
+        data = apply_overrides(data, overrides)
     return parse_job(data)

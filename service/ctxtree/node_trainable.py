@@ -68,7 +68,8 @@ def train_node(
         job_data: the validated job (JSON form).
         contexts_payload: the whole context set (ContextSet.to_payload()).
         plan: node id -> {"context_ids", "parent_checkpoint", optional "architecture"
-            (default "f1")} for the nodes of this Tuner.
+            (default "f1") and "env_steps" (default: the tree's per-node budget)} for the
+            nodes of this Tuner.
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if config["node_id"] in os.environ.get(FAULT_ENV, "").split(","):
@@ -91,7 +92,7 @@ def train_node(
             algo.restore_from_path(checkpoint.path)
         elif node.get("parent_checkpoint"):
             _init_from_parent(algo, node["parent_checkpoint"])
-        budget = job.tree.env_steps or job.training.env_steps
+        budget = node.get("env_steps") or node_budget(job)
         last: dict[str, float] = {}
 
         def progress(row: dict[str, float]) -> None:
@@ -107,6 +108,11 @@ def train_node(
         _report(algo, final, extra, final=True)
     finally:
         algo.stop()
+
+
+def node_budget(job: JobConfig) -> int:
+    """Env steps of one policy: the tree's per-node budget, else training.env_steps."""
+    return job.tree.env_steps or job.training.env_steps
 
 
 def _reached(job: JobConfig, row: dict[str, float]) -> bool:

@@ -1,0 +1,191 @@
+"""A comparison of methods (the paper's Section V) for every algorithm and seed of one job.
+
+Each (algorithm, seed) pair is a *cell*: Algorithm 1's tree, then the baselines as trials of
+one Tuner (base_fair gets the tree's total env steps), then both evaluation protocols, one Ray
+task per method. An experiment run directory holds:
+
+- ``job.json``, ``contexts.parquet`` (and ``held_out.parquet``): the job and its contexts;
+- ``cells/<algorithm>-seed<s>/algo1/``: the tree (``ctxtree tree``/``status``/``serve`` work
+  on it), ``.../baselines/``: the baseline policies as a flat run directory;
+- ``cells/<cell>/episodes.parquet``: every evaluation episode (method, protocol, split,
+  policy, context, group, seed, return); ``clusters.parquet``: which policy owns which
+  context; ``methods.parquet``: env steps and wall time per method.
+
+A cell's tables are written when it is done; a rerun skips finished cells and resumes the
+training of an interrupted one. ``ctxtree report`` turns the tables into the paper's tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pyarrow as pa
+
+from ctxtree.config import JobConfig
+from ctxtree.contexts import ContextSet, sample_contexts
+from ctxtree.driver import log, run_job
+from ctxtree.evaluation import paired_episode_set
+from ctxtree.experiment_config import METHODS
+from ctxtree.job import check_tree
+from ctxtree.methods import train_baselines
+from ctxtree.protocols import EvalRequest, EvalResult, evaluate_method
+from ctxtree.ray_session import start_ray
+from ctxtree.training import check_algorithm_config
+from ctxtree.tree_store import TreeStore
+
+TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (algorithm, training seed) pair of an experiment."""
+
+    algorithm: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.algorithm}-seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class ExperimentOutcome:
+    """How an experiment ended."""
+
+    run_dir: str
+    cells: list[str]
+    failed: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def methods_of(job: JobConfig) -> list[str]:
+    """The methods the job compares (all of them by default; oracle only with groups)."""
+    chosen = job.experiment.methods
+    if chosen is None:
+        chosen = [m for m in METHODS if m != "oracle" or job.contexts.groups]
+    return list(chosen)
+
+
+def cells_of(job: JobConfig) -> list[Cell]:
+    exp = job.experiment
+    algorithms = exp.algorithms or [job.training.algorithm]
+    seeds = exp.seeds or [job.training.seed]
+    return [Cell(a, s) for a in algorithms for s in seeds]
+
+
+def cell_job(job: JobConfig, cell: Cell) -> JobConfig:
+    """The job one cell trains: the experiment's job with that algorithm and seed."""
+    training = job.training.model_copy(update={"algorithm": cell.algorithm, "seed": cell.seed})
+    return JobConfig.model_validate(
+        {**job.model_dump(by_alias=True), "training": training.model_dump(by_alias=True)}
+    )
+
+
+def held_out_contexts(job: JobConfig) -> ContextSet:
+    """A fresh sample from the job's context distribution (same ids, groups, features)."""
+    seed = job.experiment.held_out_seed
+    seed = job.contexts.seed + 1 if seed is None else seed
+    return sample_contexts(job.contexts.model_copy(update={"seed": seed}))
+
+
+def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
+    """Run (or resume) every cell of ``job``'s experiment into ``run_dir``.
+
+    Raises:
+        ConfigError: before anything trains, for settings a cell cannot meet.
+    """
+    check_tree(job)
+    contexts = sample_contexts(job.contexts)
+    for cell in cells_of(job):
+        check_algorithm_config(cell_job(job, cell), contexts)
+    store = TreeStore(run_dir)
+    if not store.check_job(job):
+        store.write_job(job)
+        store.write_contexts(contexts, job.name)
+    splits = {"train": contexts}
+    if job.experiment.held_out:
+        splits["held_out"] = held_out_contexts(job)
+        store.write_table("held_out.parquet", splits["held_out"].to_arrow())
+    start_ray(address)
+    failed = []
+    for i, cell in enumerate(cells_of(job)):
+        log(f"cell {i + 1}/{len(cells_of(job))}: {cell.name}")
+        if not _run_cell(job, cell, splits, f"{store.uri.rstrip('/')}/cells/{cell.name}"):
+            failed.append(cell.name)
+    return ExperimentOutcome(store.uri, [c.name for c in cells_of(job)], failed)
+
+
+def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], cell_dir: str) -> bool:
+    """Train and evaluate one cell; False when a policy failed to train."""
+    out = TreeStore(cell_dir)
+    if all(out.exists(t) for t in TABLES):
+        log(f"{cell.name}: done before, skipped")
+        return True
+    cj, methods = cell_job(job, cell), methods_of(job)
+    dirs, fair_steps = {}, 0
+    if "algo1" in methods:
+        tree = run_job(cj, f"{cell_dir}/algo1")
+        if not tree.ok:
+            return False
+        dirs["algo1"], fair_steps = f"{cell_dir}/algo1", tree.env_steps
+    baselines = [m for m in methods if m != "algo1"]
+    if baselines:
+        state = train_baselines(
+            job=cj,
+            contexts=splits["train"],
+            run_dir=f"{cell_dir}/baselines",
+            methods=baselines,
+            fair_steps=fair_steps,
+        )
+        if any(n.status != "done" for n in state.nodes.values()):
+            return False
+        dirs |= {m: f"{cell_dir}/baselines" for m in baselines}
+    results = _evaluate(job, dirs, splits)
+    _write_cell(out, cell, results)
+    return True
+
+
+def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet]):
+    """Both protocols for every method, one Ray task (1 CPU) per method on this node."""
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    exp = job.experiment
+    paired = {
+        name: paired_episode_set(c.ids, c.groups, episodes=exp.episodes, seed=exp.eval_seed)
+        for name, c in splits.items()
+    }
+    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
+    task = ray.remote(num_cpus=1)(evaluate_method).options(scheduling_strategy=here)
+    requests = [
+        EvalRequest(
+            method=m,
+            run_dir=d,
+            family=job.env.family,
+            max_episode_steps=job.env.max_episode_steps,
+            splits={name: c.to_payload() for name, c in splits.items()},
+            paired=paired,
+            n_mc=exp.n_mc,
+            seed=exp.eval_seed,
+        )
+        for m, d in dirs.items()
+    ]
+    log(f"evaluating {', '.join(dirs)} ({exp.episodes} paired episodes, n_mc {exp.n_mc})")
+    return ray.get([task.remote(r) for r in requests])
+
+
+def _write_cell(out: TreeStore, cell: Cell, results: list[EvalResult]) -> None:
+    tag = {"algorithm": cell.algorithm, "seed": cell.seed}
+    episodes = [{**tag, "method": r.method, **row} for r in results for row in r.episodes]
+    clusters = [{**tag, "method": r.method, **row} for r in results for row in r.clusters]
+    methods = [
+        {**tag, "method": r.method, "env_steps": r.env_steps, "wall_s": r.wall_s}
+        for r in results
+    ]
+    # methods.parquet last: its presence marks the cell as done
+    out.write_table("episodes.parquet", pa.Table.from_pylist(episodes))
+    out.write_table("clusters.parquet", pa.Table.from_pylist(clusters))
+    out.write_table("methods.parquet", pa.Table.from_pylist(methods))

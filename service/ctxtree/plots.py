@@ -1,0 +1,127 @@
+"""The report's figures (matplotlib, Agg): context scatter (Figs. 5/6), training curves
+(Fig. 7), the cluster tree, and per-group returns by method."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from ctxtree.contexts import ContextSet  # noqa: E402
+from ctxtree.tree_store import TreeState  # noqa: E402
+
+MARKERS = "os^Dv<>P*X"
+DPI = 110
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _xy(contexts: ContextSet) -> tuple[np.ndarray, np.ndarray, str, str]:
+    """The first two context features (one feature: against the context id)."""
+    x = contexts.observed
+    names = contexts.feature_names
+    if x.shape[1] == 1:
+        return contexts.ids.astype(float), x[:, 0], "context id", names[0]
+    return x[:, 0], x[:, 1], names[0], names[1]
+
+
+def context_scatter(
+    contexts: ContextSet, assignments: dict[str, np.ndarray], path: Path
+) -> Path:
+    """One panel per clustering: contexts coloured by cluster, true groups as markers.
+
+    Args:
+        assignments: panel title -> cluster key per context (in ``contexts`` order).
+    """
+    xs, ys, xname, yname = _xy(contexts)
+    groups = contexts.groups if contexts.groups is not None else np.full(len(contexts), "all")
+    glabels = list(dict.fromkeys(groups.tolist()))
+    fig, axes = plt.subplots(1, len(assignments), figsize=(5 * len(assignments), 4.2))
+    for ax, (title, keys) in zip(np.atleast_1d(axes), assignments.items(), strict=True):
+        ckeys = list(dict.fromkeys(keys.tolist()))
+        for ci, key in enumerate(ckeys):
+            for gi, g in enumerate(glabels):
+                rows = (keys == key) & (groups == g)
+                if rows.any():
+                    ax.scatter(
+                        xs[rows], ys[rows], s=22, color=f"C{ci % 10}",
+                        marker=MARKERS[gi % len(MARKERS)], alpha=0.8,
+                        label=f"{key} / {g}",
+                    )
+        ax.set(title=title, xlabel=xname, ylabel=yname)
+        ax.legend(fontsize=7, title="cluster / true group", title_fontsize=7)
+    return _save(fig, path)
+
+
+def training_curves(histories: dict[str, pd.DataFrame], path: Path) -> Path:
+    """Return against env steps for every trained policy, one panel per method."""
+    fig, axes = plt.subplots(1, len(histories), figsize=(5 * len(histories), 3.8), squeeze=False)
+    for ax, (title, df) in zip(axes[0], histories.items(), strict=True):
+        for node_id, g in df.groupby("node_id"):
+            ax.plot(g["env_steps"], g["return_mean"], label=str(node_id), lw=1.4)
+        ax.set(title=title, xlabel="env steps", ylabel="mean training return")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _layout(state: TreeState) -> dict[str, tuple[float, float]]:
+    """Leaves spread along x in id order, each parent above the mean of its children."""
+    pos: dict[str, tuple[float, float]] = {}
+    leaves = sorted(n.node_id for n in state.leaves())
+    for i, leaf in enumerate(leaves):
+        pos[leaf] = (float(i), -float(state.nodes[leaf].depth))
+    for node in sorted(state.nodes.values(), key=lambda n: -n.depth):
+        kids = [c.node_id for c in state.children(node.node_id)]
+        if kids:
+            pos[node.node_id] = (float(np.mean([pos[k][0] for k in kids])), -float(node.depth))
+    return pos
+
+
+def tree_drawing(state: TreeState, path: Path) -> Path:
+    """Boxes for nodes (id, contexts, final return, split rule value), lines for edges."""
+    pos = _layout(state)
+    width = max(4.0, 2.4 * len(state.leaves()))
+    depth = max(n.depth for n in state.nodes.values())
+    fig, ax = plt.subplots(figsize=(width, 1.8 + 1.6 * depth))
+    for node in state.nodes.values():
+        if node.parent_id:
+            (x0, y0), (x1, y1) = pos[node.parent_id], pos[node.node_id]
+            ax.plot([x0, x1], [y0, y1], color="0.5", lw=1, zorder=1)
+    for node in state.nodes.values():
+        ret = "-" if node.final_return is None else f"{node.final_return:.1f}"
+        text = f"node {node.node_id}\n{node.n_contexts} contexts\nreturn {ret}"
+        if node.split:
+            text += f"\nsplit K={node.k}"
+        colour = {"done": "#dbeafe", "failed": "#fecaca"}.get(node.status, "#f3f4f6")
+        ax.text(*pos[node.node_id], text, ha="center", va="center", fontsize=8, zorder=2,
+                bbox={"boxstyle": "round", "fc": colour, "ec": "0.4"})
+    xs = [p[0] for p in pos.values()]
+    ax.set_xlim(min(xs) - 0.7, max(xs) + 0.7)
+    ax.set_ylim(-depth - 0.6, 0.6)
+    ax.axis("off")
+    return _save(fig, path)
+
+
+def group_bars(groups: pd.DataFrame, path: Path, *, title: str) -> Path:
+    """Mean return per true group (columns) for each method (rows), as grouped bars."""
+    values = groups.set_index("method")
+    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(values) * max(1, values.shape[1]) / 2, 3.8))
+    width = 0.8 / max(1, values.shape[1])
+    for j, col in enumerate(values.columns):
+        ax.bar(np.arange(len(values)) + j * width, values[col], width, label=str(col))
+    ax.set_xticks(np.arange(len(values)) + 0.4 - width / 2, values.index, rotation=20)
+    ax.set(title=title, ylabel="mean return (paired protocol)")
+    ax.legend(fontsize=8, title="true group")
+    ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)

@@ -1,0 +1,219 @@
+"""``ctxtree report RUN_DIR``: Markdown and CSV tables, PNG figures and one index.html.
+
+For an experiment run (a job with an ``experiment`` section) the report has the paper's
+table per algorithm under both protocols, held-out contexts, per-group returns, cluster
+quality, budgets, and per cell the context scatter (Figs. 5/6), training curves (Fig. 7)
+and the tree. For a plain Algorithm 1 run it has the tree, its curves and its clusters.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ctxtree import plots
+from ctxtree.analysis import (
+    LABELS,
+    ExperimentData,
+    cell_rows,
+    group_table,
+    load_experiment,
+    summary_table,
+)
+from ctxtree.tree_store import TreeStore
+
+COLUMNS = {
+    "method": "method",
+    "value": "value (paired)",
+    "seed_ci": "95% over seeds",
+    "se": "SE",
+    "diff_ci": "algo1 - method [95% CI]",
+    "p_paired": "p paired",
+    "paper_value": "value (paper)",
+    "paper_se": "SE (paper)",
+    "p_welch": "p Welch",
+    "n_policies": "K",
+    "ari": "ARI",
+    "nmi": "NMI",
+    "pearson": "Pearson",
+    "env_steps": "env steps",
+    "wall_s": "wall s",
+}
+
+
+def _num(x, digits: int = 2) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    if isinstance(x, float | np.floating):
+        return f"{x:,.{digits}f}"
+    return str(x)
+
+
+def md_table(df: pd.DataFrame) -> str:
+    """A pipe table (strings as they are, floats with 2 decimals)."""
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|" + "|".join("---" for _ in df.columns) + "|"
+    body = ["| " + " | ".join(_num(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+def display_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The paper's layout for people: one row per method, intervals as text."""
+    df = summary.copy()
+    df["method"] = df["method"].map(LABELS)
+    df["seed_ci"] = [
+        "-" if math.isnan(lo) else f"[{lo:,.1f}, {hi:,.1f}]"
+        for lo, hi in zip(df["seed_low"], df["seed_high"], strict=True)
+    ]
+    for col in ("diff", "diff_low", "diff_high", "p_paired", "p_welch"):
+        if col not in df:
+            df[col] = np.nan
+    df["diff_ci"] = [
+        "-" if not isinstance(p, str) else f"{d:,.3g} [{lo:,.3g}, {hi:,.3g}]"
+        for d, lo, hi, p in zip(df["diff"], df["diff_low"], df["diff_high"], df["p_paired"],
+                                strict=True)
+    ]
+    df["p_paired"] = df["p_paired"].map(lambda p: p if isinstance(p, str) else "-")
+    df["p_welch"] = df["p_welch"].map(lambda p: p if isinstance(p, str) else "-")
+    df["env_steps"] = df["env_steps"].map(lambda s: f"{int(s):,}")
+    return df[list(COLUMNS)].rename(columns=COLUMNS)
+
+
+def verdicts(summary: pd.DataFrame) -> list[str]:
+    """One plain sentence per comparison: does algo1 beat it with p < 0.05, in how many seeds."""
+    out = []
+    for _, r in summary[summary["method"] != "algo1"].iterrows():
+        if "algo1_wins_paired" not in r or pd.isna(r["algo1_wins_paired"]):
+            continue
+        n = int(r["seeds"])
+        if r["method"] == "oracle":
+            out.append(
+                f"{r['algorithm']}: the oracle composite is {-r['diff']:,.2f} above pi_algo1 "
+                f"(paired p per seed: {r['p_paired']})."
+            )
+            continue
+        out.append(
+            f"{r['algorithm']}: pi_algo1 beats {LABELS[r['method']]} with p < 0.05 in "
+            f"{int(r['algo1_wins_paired'])}/{n} seeds (paired) and "
+            f"{int(r['algo1_wins_paper'])}/{n} seeds (paper's protocol, Welch); mean "
+            f"difference {r['diff']:,.2f}."
+        )
+    return out
+
+
+def headline(run_dir: str) -> str:
+    """A short text summary of an experiment (what ``ctxtree run`` prints at the end)."""
+    data = load_experiment(run_dir)
+    lines = []
+    for algo, s in summary_table(data).groupby("algorithm", sort=False):
+        lines += [f"## {algo}", md_table(display_table(s)), *verdicts(s), ""]
+    return "\n".join(lines)
+
+
+def write_report(run_dir: str, *, out: str | None = None) -> Path:
+    """Write the report of a run directory; returns the path of its index.html."""
+    store = TreeStore(run_dir)
+    if not store.exists("job.json"):
+        raise FileNotFoundError(f"{run_dir}: no job.json (not a ctxtree run directory)")
+    report = Path(out) if out else Path(store.root) / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    job = store.read_json("job.json")["job"]
+    if job.get("experiment") is not None:
+        sections = _experiment_sections(load_experiment(run_dir), store, report)
+    else:
+        sections = _tree_sections(store, report, title="Algorithm 1")
+    md = [f"# ctxtree report: {job['name']}", "", job.get("description", ""), ""]
+    for title, body, images in sections:
+        md += [f"## {title}", "", body, ""] + [f"![{i}]({i})" for i in images] + [""]
+    (report / "report.md").write_text("\n".join(md))
+    index = report / "index.html"
+    index.write_text(_html(job["name"], sections))
+    return index
+
+
+def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -> list:
+    sections = []
+    splits = sorted(data.episodes["split"].unique(), key=lambda s: s != "train")
+    for split in splits:
+        summary = summary_table(data, split)
+        summary.to_csv(report / f"results_{split}.csv", index=False)
+        for algo, s in summary.groupby("algorithm", sort=False):
+            body = md_table(display_table(s)) + "\n\n" + "\n".join(f"- {v}" for v in verdicts(s))
+            if int(s["seeds"].max()) == 1:
+                body += "\n\n**Single training seed**: no interval over seeds; claims hold for it."
+            sections.append((f"{algo}, {split.replace('_', '-')} contexts", body, []))
+    cell_rows(data).to_csv(report / "cells_train.csv", index=False)
+    groups = group_table(data)
+    groups.to_csv(report / "groups_train.csv", index=False)
+    for algo, g in groups.groupby("algorithm", sort=False):
+        g = g.drop(columns="algorithm")
+        g["method"] = g["method"].map(LABELS)
+        png = plots.group_bars(g, report / f"groups_{algo}.png", title=f"{algo}: return by group")
+        sections.append((f"{algo}: return per true group (paired)", md_table(g), [png.name]))
+    for cell in data.cells:
+        sections += _cell_sections(data, store, report, cell)
+    return sections
+
+
+def _cell_sections(data: ExperimentData, store: TreeStore, report: Path, cell: str) -> list:
+    contexts = store.read_contexts()
+    cl = data.clusters
+    cl = cl[(cl["split"] == "train") & (cl["algorithm"] + "-seed" + cl["seed"].astype(str) == cell)]
+    order = {int(c): i for i, c in enumerate(contexts.ids)}
+    panels = {}
+    for method in ("direct", "algo1", "oracle"):
+        part = cl[cl["method"] == method]
+        if not part.empty:
+            keys = np.empty(len(contexts), dtype=object)
+            keys[[order[int(c)] for c in part["context_id"]]] = part["policy"].to_numpy()
+            panels[f"{LABELS[method]} ({part['policy'].nunique()} clusters)"] = keys
+    images = [plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name]
+    cell_dir = f"{store.uri.rstrip('/')}/cells/{cell}"
+    histories = {}
+    for name in ("algo1", "baselines"):
+        sub = TreeStore(f"{cell_dir}/{name}")
+        if sub.exists("history.parquet"):
+            histories[name] = sub.read_table("history.parquet").to_pandas()
+    images.append(plots.training_curves(histories, report / f"curves_{cell}.png").name)
+    algo1 = TreeStore(f"{cell_dir}/algo1")
+    if algo1.exists("nodes.parquet"):
+        images.append(plots.tree_drawing(algo1.read_tree(), report / f"tree_{cell}.png").name)
+    return [(f"cell {cell}: clusters, training curves, tree", "", images)]
+
+
+def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list:
+    from ctxtree.tree_view import render_tree
+
+    state = store.read_tree()
+    contexts = store.read_contexts()
+    leaf_of = {c: n.node_id for n in state.leaves() for c in n.members}
+    keys = np.array([leaf_of.get(int(c), "-") for c in contexts.ids], dtype=object)
+    images = [
+        plots.tree_drawing(state, report / "tree.png").name,
+        plots.training_curves(
+            {title: pd.DataFrame(state.history)}, report / "curves.png"
+        ).name,
+        plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
+    ]
+    return [(title, "```\n" + render_tree(store.uri) + "\n```", images)]
+
+
+def _html(name: str, sections: list) -> str:
+    """One page: each section's table (as preformatted Markdown) and its images."""
+    parts = [
+        "<!doctype html><meta charset='utf-8'>",
+        f"<title>ctxtree report: {html.escape(name)}</title>",
+        "<style>body{font-family:sans-serif;max-width:1400px;margin:auto}"
+        "pre{background:#f6f8fa;padding:8px;overflow-x:auto}img{max-width:100%}</style>",
+        f"<h1>ctxtree report: {html.escape(name)}</h1>",
+    ]
+    for title, body, images in sections:
+        parts.append(f"<h2>{html.escape(title)}</h2>")
+        if body:
+            parts.append(f"<pre>{html.escape(body)}</pre>")
+        parts += [f"<img src='{html.escape(i)}' alt='{html.escape(i)}'>" for i in images]
+    return "\n".join(parts) + "\n"
