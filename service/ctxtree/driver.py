@@ -24,7 +24,7 @@ from ctxtree.clustering import SplitDecision, decide_split
 from ctxtree.config import JobConfig
 from ctxtree.contexts import ContextSet, sample_contexts
 from ctxtree.job import check_tree
-from ctxtree.node_trainable import level_trainable
+from ctxtree.node_trainable import level_trainable, node_budget
 from ctxtree.policy import load_module
 from ctxtree.ray_session import start_ray
 from ctxtree.training import check_algorithm_config
@@ -214,7 +214,11 @@ def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> dict[str,
     """What the trial of ``node`` trains on, and where it starts from."""
     parent = state.nodes.get(node.parent_id) if node.parent_id else None
     init = parent.checkpoint if (parent and job.tree.init == "parent") else None
-    return {"context_ids": node.members, "parent_checkpoint": init}
+    return {
+        "context_ids": node.members,
+        "parent_checkpoint": init,
+        "env_steps": node_budget(job, node.n_contexts),
+    }
 
 
 def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:

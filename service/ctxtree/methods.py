@@ -106,7 +106,7 @@ def train_baselines(
                 "context_ids": n.members,
                 "parent_checkpoint": None,
                 "architecture": "f0",
-                "env_steps": fair_steps if n.node_id == "base_fair" else node_budget(job),
+                "env_steps": fair_steps if n.node_id == "base_fair" else node_budget(job, n.n_contexts),
             }
             for n in pending
         }

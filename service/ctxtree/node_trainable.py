@@ -110,9 +110,16 @@ def train_node(
         algo.stop()
 
 
-def node_budget(job: JobConfig) -> int:
-    """Env steps of one policy: the tree's per-node budget, else training.env_steps."""
-    return job.tree.env_steps or job.training.env_steps
+def node_budget(job: JobConfig, n_contexts: int | None = None) -> int:
+    """Env steps of a policy on ``n_contexts`` contexts (None: all of them).
+
+    The tree's per-node budget (else training.env_steps), scaled by the share of contexts
+    under ``tree.budget: proportional``.
+    """
+    full = job.tree.env_steps or job.training.env_steps
+    if job.tree.budget == "equal" or n_contexts is None:
+        return full
+    return max(1, round(full * n_contexts / job.contexts.n))
 
 
 def _reached(job: JobConfig, row: dict[str, float]) -> bool:

@@ -122,10 +122,10 @@ def write_report(run_dir: str, *, out: str | None = None) -> Path:
     report = Path(out) if out else Path(store.root) / "report"
     report.mkdir(parents=True, exist_ok=True)
     job = store.read_json("job.json")["job"]
-    if job.get("experiment") is not None:
-        sections = _experiment_sections(load_experiment(run_dir), store, report)
-    else:
+    if store.exists("nodes.parquet"):  # a tree (also a cell's algo1 dir)
         sections = _tree_sections(store, report, title="Algorithm 1")
+    else:
+        sections = _experiment_sections(load_experiment(run_dir), store, report)
     md = [f"# ctxtree report: {job['name']}", "", job.get("description", ""), ""]
     for title, body, images in sections:
         md += [f"## {title}", "", body, ""] + [f"![{i}]({i})" for i in images] + [""]

@@ -55,6 +55,10 @@ class TreeConfig(_Section):
     """Children start from scratch (the paper) or from their parent's weights."""
     env_steps: int | None = Field(default=None, ge=1)
     """Per-node budget; None uses training.env_steps."""
+    budget: Literal["equal", "proportional"] = "equal"
+    """equal: every node (and every baseline policy) gets the per-node budget (the paper);
+    proportional: a node gets the budget times its share of all contexts, so each tree level
+    costs one budget in total (baselines' cluster policies follow the same rule)."""
     stop_return: float | None = None
     """Optionally stop a node early once its smoothed return reaches this value."""
     max_failures: int = Field(default=1, ge=0)

@@ -1,0 +1,74 @@
+"""Experiment time: the full Dummy-Pendulum comparison (pi_algo1, pi_base, pi_direct-cluster;
+N = 200 contexts) on this machine, end to end through ``ctxtree run``.
+
+Reports the wall time of the whole comparison (training, both protocols on training and
+held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets: < 30 min on 2
+CPUs, and Algorithm 1's env steps <= 2x pi_base's.
+
+    python bench/experiment_time.py [--set KEY=VALUE ...] [--run-dir DIR]
+
+Any ``--set`` is passed to ``ctxtree run`` (the defaults below give the budget measured).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from common import write_result
+
+ROOT = Path(__file__).resolve().parents[1]
+JOB = ROOT / "jobs" / "dummy-pendulum.yaml"
+DEFAULTS = [
+    "experiment.methods=[algo1,base,direct]",
+    "experiment.seeds=[0]",
+    "tree.max_depth=1",
+    "tree.budget=proportional",
+]
+TARGET_MIN, TARGET_RATIO = 30.0, 2.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--set", action="append", default=[], help="extra job overrides")
+    parser.add_argument("--run-dir", help="keep the run here (default: a temp dir)")
+    args = parser.parse_args()
+    overrides = DEFAULTS + args.set
+    run_dir = args.run_dir or tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
+    cmd = [sys.executable, "-m", "ctxtree", "run", str(JOB), "--run-dir", run_dir]
+    cmd += [a for o in overrides for a in ("--set", o)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+    wall = time.perf_counter() - start
+    methods = pd.read_parquet(next(Path(run_dir).glob("cells/*/methods.parquet")))
+    steps = dict(zip(methods["method"], methods["env_steps"].astype(int), strict=True))
+    ratio = steps["algo1"] / steps["base"]
+    minutes = wall / 60
+    path = write_result(
+        name="experiment_time",
+        metric="wall time of the full Dummy-Pendulum comparison (3 methods, N=200), 2 CPUs",
+        value=round(minutes, 2),
+        unit="min",
+        target=f"< {TARGET_MIN:.0f} min and algo1 env steps <= {TARGET_RATIO:.0f}x pi_base",
+        passed=minutes < TARGET_MIN and ratio <= TARGET_RATIO,
+        details={
+            "overrides": overrides,
+            "env_steps": steps,
+            "algo1_over_base_env_steps": round(ratio, 3),
+            "policy_wall_s": dict(zip(methods["method"], methods["wall_s"].round(1), strict=True)),
+            "run_dir": run_dir,
+        },
+    )
+    print(f"{minutes:.1f} min, algo1/base env steps {ratio:.2f}; wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""The whole comparison on the Figure 2 toy, end to end through `ctxtree run` and `ctxtree report`."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib import image
+
+from ctxtree.contexts import ContextSet
+from ctxtree.methods import load_baseline
+from ctxtree.tree_store import TreeStore
+
+from conftest import JOBS
+
+CELL = "ppo-seed0"
+
+
+def _ctxtree(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+    return subprocess.run(
+        [sys.executable, "-m", "ctxtree", *args], env=env, capture_output=True, text=True,
+        timeout=1200,
+    )
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("exp") / "run"
+    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = _ctxtree("report", str(run_dir))
+    assert report.returncode == 0, report.stderr[-3000:]
+    return run_dir, proc.stdout
+
+
+def _results(run_dir: Path, split: str = "train") -> pd.DataFrame:
+    return pd.read_csv(run_dir / "report" / f"results_{split}.csv").set_index("method")
+
+
+def test_embedded_clustering_finds_the_true_groups_and_direct_clustering_does_not(experiment):
+    run_dir, stdout = experiment
+    res = _results(run_dir)
+    assert res.loc["algo1", "ari"] >= 0.9
+    assert res.loc["direct", "ari"] <= 0.1
+    assert res.loc["oracle", "ari"] == pytest.approx(1.0)
+    assert "pi_algo1" in stdout and "pi_direct-cluster" in stdout  # the headline table
+
+
+def test_every_method_plays_the_same_paired_episodes(experiment):
+    run_dir, _ = experiment
+    ep = pd.read_parquet(run_dir / "cells" / CELL / "episodes.parquet")
+    for split, part in ep[ep["protocol"] == "paired"].groupby("split"):
+        sets = {
+            m: sorted(zip(g["context_id"], g["episode_seed"], strict=True))
+            for m, g in part.groupby("method")
+        }
+        assert len(sets) == 5 and len(next(iter(sets.values()))) == 200, split
+        assert all(s == sets["algo1"] for s in sets.values()), split
+        per_group = part[part["method"] == "algo1"]["group"].value_counts()
+        assert per_group.to_dict() == {"c2_low": 100, "c2_high": 100}  # stratified
+
+
+def test_training_contexts_reach_their_leaf_and_unseen_ones_their_rule(experiment):
+    run_dir, _ = experiment
+    cell = run_dir / "cells" / CELL
+    cl = pd.read_parquet(cell / "clusters.parquet")
+    tree = TreeStore(str(cell / "algo1")).read_tree()
+    leaf_of = {c: n.node_id for n in tree.leaves() for c in n.members}
+    algo1 = cl[(cl["method"] == "algo1") & (cl["split"] == "train")]
+    assert all(leaf_of[c] == p for c, p in zip(algo1["context_id"], algo1["policy"], strict=True))
+    held = cl[cl["split"] == "held_out"]
+    oracle = held[held["method"] == "oracle"]
+    assert oracle.groupby("group")["policy"].nunique().eq(1).all()
+    assert oracle.groupby("policy")["group"].nunique().eq(1).all()
+    # held-out contexts near a cluster's centre reach it: algo1's leaves follow the true groups
+    a1 = held[held["method"] == "algo1"]
+    assert a1.groupby("policy")["group"].agg(lambda g: g.value_counts().iloc[0] / len(g)).min() > 0.9
+    direct = load_baseline("direct", str(cell / "baselines"))
+    ctx = ContextSet.from_arrow(TreeStore(str(run_dir)).read_table("held_out.parquet"))
+    train = TreeStore(str(run_dir)).read_contexts()
+    centres = {k: train.subset(m).observed.mean(axis=0) for k, m in direct.clusters.items()}
+    keys = list(centres)
+    nearest = np.array(
+        [keys[int(np.argmin([np.sum((x - centres[k]) ** 2) for k in keys]))] for x in ctx.observed]
+    )
+    assert (direct.route(ctx) == nearest).all()
+
+
+def test_budgets_fair_base_gets_the_trees_total(experiment):
+    run_dir, _ = experiment
+    m = pd.read_parquet(run_dir / "cells" / CELL / "methods.parquet").set_index("method")
+    tree_steps = m.loc["algo1", "env_steps"]
+    assert tree_steps >= 3 * 8000  # root and two children
+    assert tree_steps <= m.loc["base_fair", "env_steps"] < tree_steps + 1000  # one batch over
+    assert 8000 <= m.loc["base", "env_steps"] < 9000
+
+
+def test_report_renders_tables_plots_and_index(experiment):
+    run_dir, _ = experiment
+    report = run_dir / "report"
+    for split in ("train", "held_out"):
+        res = _results(run_dir, split)
+        assert list(res.index) == ["algo1", "base", "direct", "oracle", "base_fair"]
+        assert res[["value", "se", "paper_value", "paper_se"]].notna().all().all()
+        assert res.drop(index="algo1")["p_paired"].notna().all()
+    groups = pd.read_csv(report / "groups_train.csv")
+    assert {"c2_low", "c2_high"} <= set(groups.columns)
+    pngs = sorted(report.glob("*.png"))
+    assert {p.name for p in pngs} >= {
+        f"scatter_{CELL}.png", f"curves_{CELL}.png", f"tree_{CELL}.png", "groups_ppo.png"
+    }
+    for png in pngs:
+        pixels = image.imread(png)
+        assert pixels.shape[0] > 200 and pixels.shape[1] > 300, png.name
+        assert pixels[..., :3].std() > 0.05, f"{png.name} is blank"
+    index = (report / "index.html").read_text()
+    assert all(f"src='{p.name}'" in index for p in pngs)
+    md = (report / "report.md").read_text()
+    assert "| pi_algo1 |" in md and "Single training seed" in md
+
+
+def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, tmp_path):
+    run_dir, _ = experiment
+    before = (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns
+    again = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir))
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "done before, skipped" in again.stderr
+    changed = _ctxtree(
+        "run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir),
+        "--set", "experiment.episodes=50",
+    )
+    assert changed.returncode == 2 and "config hash" in changed.stderr
+    assert (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns == before
+
+
+def test_report_of_a_plain_tree_run(experiment, tmp_path):
+    run_dir, _ = experiment
+    proc = _ctxtree("report", str(run_dir / "cells" / CELL / "algo1"), "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert {"tree.png", "curves.png", "scatter.png", "index.html"} <= {
+        p.name for p in tmp_path.iterdir()
+    }
+    bad = _ctxtree("report", str(tmp_path / "nothing"))
+    assert bad.returncode == 2 and "no job.json" in bad.stderr

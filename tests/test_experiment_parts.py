@@ -1,0 +1,119 @@
+"""Pieces of the comparison that need no training: config, overrides, quality, episode sets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
+
+from ctxtree.clustering import cluster_quality
+from ctxtree.config import ConfigError
+from ctxtree.contexts import sample_contexts
+from ctxtree.envs import env_config, make_env
+from ctxtree.evaluation import Episode, run_episodes
+from ctxtree.experiment import cell_job, cells_of, held_out_contexts, methods_of
+from ctxtree.job import load_job, parse_job
+from ctxtree.node_trainable import node_budget
+from ctxtree.protocols import paper_episodes
+
+from conftest import JOBS, job_dict
+
+
+def test_pearson_is_phi_for_two_by_two_and_zero_for_the_population_mix():
+    groups = np.array(["a"] * 50 + ["b"] * 50)
+    rng = np.random.default_rng(0)
+    labels = np.where(rng.random(100) < 0.8, groups == "a", groups == "b").astype(int)
+    q = cluster_quality(labels, groups)
+    phi = abs(np.corrcoef(labels, groups == "a")[0, 1])
+    assert q.pearson == pytest.approx(phi)
+    assert q.ari == pytest.approx(adjusted_rand_score(groups, labels))
+    assert q.nmi == pytest.approx(normalized_mutual_info_score(groups, labels))
+    mixed = np.tile([0, 1], 50)  # every cluster holds half of each group
+    assert cluster_quality(mixed, groups).pearson == pytest.approx(0.0, abs=1e-12)
+    assert cluster_quality((groups == "b").astype(int), groups).pearson == pytest.approx(1.0)
+
+
+def test_batched_episodes_return_what_one_by_one_episodes_return():
+    job = load_job(JOBS / "demo-toy.yaml")
+    contexts = sample_contexts(job.contexts)
+    cfg = env_config(family="toy", contexts=contexts)
+    episodes = [Episode(int(c), 100 + i) for i, c in enumerate(contexts.ids[:12])]
+
+    def act(obs, ctx):
+        return (obs[:, 0] + ctx[:, 1] > 4.5).astype(np.int64)
+
+    one = run_episodes(act, make_env(cfg), episodes)
+    batched = run_episodes(act, [make_env(cfg) for _ in range(5)], episodes)
+    np.testing.assert_allclose(batched, one)
+    assert len(set(one.tolist())) > 1  # the episodes really differ
+
+
+def test_paper_episodes_draw_from_their_own_cluster_reproducibly():
+    clusters = {"0.0": np.arange(0, 10), "0.1": np.arange(10, 40)}
+    a = paper_episodes(clusters, n_mc=100, seed=3)
+    assert a == paper_episodes(clusters, n_mc=100, seed=3)
+    assert a != paper_episodes(clusters, n_mc=100, seed=4)
+    for key, eps in a.items():
+        assert len(eps) == 100
+        assert {e.context_id for e in eps} <= set(clusters[key].tolist())
+
+
+def _with_experiment(**experiment):
+    data = job_dict(n=20, groups=[{"ids": [0, 9], "label": "a"}, {"ids": [10, 19], "label": "b"}])
+    data["experiment"] = experiment
+    return data
+
+
+def test_methods_algorithms_and_seeds_make_the_cells():
+    job = parse_job(_with_experiment(algorithms=["ppo", "a2c"], seeds=[0, 1, 2]))
+    assert [c.name for c in cells_of(job)] == [f"{a}-seed{s}" for a in ("ppo", "a2c") for s in (0, 1, 2)]
+    assert methods_of(job) == ["algo1", "base", "direct", "oracle", "base_fair"]
+    cj = cell_job(job, cells_of(job)[4])
+    assert (cj.training.algorithm, cj.training.seed) == ("a2c", 1)
+    no_groups = job_dict(n=20)
+    no_groups["experiment"] = {}
+    assert "oracle" not in methods_of(parse_job(no_groups))
+
+
+def test_held_out_contexts_are_a_fresh_draw_with_the_same_groups():
+    job = load_job(JOBS / "dummy-pendulum.yaml", overrides=["experiment={}"])
+    train, held = sample_contexts(job.contexts), held_out_contexts(job)
+    assert held.observed.shape == train.observed.shape
+    assert not np.allclose(held.observed, train.observed)
+    assert (held.groups == train.groups).all()
+
+
+@pytest.mark.parametrize(
+    ("experiment", "field"),
+    [
+        ({"methods": ["oracle"]}, "experiment.methods"),
+        ({"methods": ["base_fair", "base"]}, "experiment.methods"),
+        ({"seeds": [0, 0]}, "experiment.seeds"),
+        ({"algorithms": ["ppo", "dqn"]}, "experiment.algorithms[1]"),
+        ({"episodes": 1}, "experiment.episodes"),
+        ({"n_mc": 0}, "experiment.n_mc"),
+        ({"bogus": 1}, "experiment.bogus"),
+    ],
+)
+def test_bad_experiment_settings_name_the_field(experiment, field):
+    data = job_dict(n=20)
+    data["experiment"] = experiment
+    with pytest.raises(ConfigError) as err:
+        parse_job(data)
+    assert err.value.path == field
+
+
+def test_overrides_set_nested_fields_and_refuse_bad_items(tmp_path):
+    job = load_job(
+        JOBS / "demo-toy.yaml",
+        overrides=["training.env_steps=1234", "experiment.seeds=[1, 2]", "tree.budget=proportional"],
+    )
+    assert job.training.env_steps == 1234 and job.experiment.seeds == [1, 2]
+    assert node_budget(job, 10) == round(1234 * 10 / 40) and node_budget(job) == 1234
+    for bad, path in [("nokey", "--set"), ("=3", "--set"), ("name.x=1", "name")]:
+        with pytest.raises(ConfigError) as err:
+            load_job(JOBS / "demo-toy.yaml", overrides=[bad])
+        assert err.value.path == path
+    with pytest.raises(ConfigError) as err:
+        load_job(JOBS / "demo-toy.yaml", overrides=["training.env_steps=-5"])
+    assert err.value.path == "training.env_steps"
