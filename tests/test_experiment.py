@@ -1,4 +1,4 @@
-"""The whole comparison on the Figure 2 toy, end to end through `ctxtree run` and `ctxtree report`."""
+"""The whole comparison on the Figure 2 toy, through `ctxtree run` and `ctxtree report`."""
 
 from __future__ import annotations
 
@@ -24,7 +24,10 @@ CELL = "ppo-seed0"
 def _ctxtree(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
     return subprocess.run(
-        [sys.executable, "-m", "ctxtree", *args], env=env, capture_output=True, text=True,
+        [sys.executable, "-m", "ctxtree", *args],
+        env=env,
+        capture_output=True,
+        text=True,
         timeout=1200,
     )
 
@@ -80,7 +83,9 @@ def test_training_contexts_reach_their_leaf_and_unseen_ones_their_rule(experimen
     assert oracle.groupby("policy")["group"].nunique().eq(1).all()
     # held-out contexts near a cluster's centre reach it: algo1's leaves follow the true groups
     a1 = held[held["method"] == "algo1"]
-    assert a1.groupby("policy")["group"].agg(lambda g: g.value_counts().iloc[0] / len(g)).min() > 0.9
+    assert (
+        a1.groupby("policy")["group"].agg(lambda g: g.value_counts().iloc[0] / len(g)).min() > 0.9
+    )
     direct = load_baseline("direct", str(cell / "baselines"))
     ctx = ContextSet.from_arrow(TreeStore(str(run_dir)).read_table("held_out.parquet"))
     train = TreeStore(str(run_dir)).read_contexts()
@@ -113,7 +118,10 @@ def test_report_renders_tables_plots_and_index(experiment):
     assert {"c2_low", "c2_high"} <= set(groups.columns)
     pngs = sorted(report.glob("*.png"))
     assert {p.name for p in pngs} >= {
-        f"scatter_{CELL}.png", f"curves_{CELL}.png", f"tree_{CELL}.png", "groups_ppo.png"
+        f"scatter_{CELL}.png",
+        f"curves_{CELL}.png",
+        f"tree_{CELL}.png",
+        "groups_ppo.png",
     }
     for png in pngs:
         pixels = image.imread(png)
@@ -132,8 +140,12 @@ def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, 
     assert again.returncode == 0, again.stderr[-2000:]
     assert "done before, skipped" in again.stderr
     changed = _ctxtree(
-        "run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir),
-        "--set", "experiment.episodes=50",
+        "run",
+        str(JOBS / "toy-comparison.yaml"),
+        "--run-dir",
+        str(run_dir),
+        "--set",
+        "experiment.episodes=50",
     )
     assert changed.returncode == 2 and "config hash" in changed.stderr
     assert (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns == before

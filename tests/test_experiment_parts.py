@@ -66,7 +66,9 @@ def _with_experiment(**experiment):
 
 def test_methods_algorithms_and_seeds_make_the_cells():
     job = parse_job(_with_experiment(algorithms=["ppo", "a2c"], seeds=[0, 1, 2]))
-    assert [c.name for c in cells_of(job)] == [f"{a}-seed{s}" for a in ("ppo", "a2c") for s in (0, 1, 2)]
+    assert [c.name for c in cells_of(job)] == [
+        f"{a}-seed{s}" for a in ("ppo", "a2c") for s in (0, 1, 2)
+    ]
     assert methods_of(job) == ["algo1", "base", "direct", "oracle", "base_fair"]
     cj = cell_job(job, cells_of(job)[4])
     assert (cj.training.algorithm, cj.training.seed) == ("a2c", 1)
@@ -106,7 +108,11 @@ def test_bad_experiment_settings_name_the_field(experiment, field):
 def test_overrides_set_nested_fields_and_refuse_bad_items(tmp_path):
     job = load_job(
         JOBS / "demo-toy.yaml",
-        overrides=["training.env_steps=1234", "experiment.seeds=[1, 2]", "tree.budget=proportional"],
+        overrides=[
+            "training.env_steps=1234",
+            "experiment.seeds=[1, 2]",
+            "tree.budget=proportional",
+        ],
     )
     assert job.training.env_steps == 1234 and job.experiment.seeds == [1, 2]
     assert node_budget(job, 10) == round(1234 * 10 / 40) and node_budget(job) == 1234

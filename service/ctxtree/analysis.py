@@ -110,7 +110,10 @@ def cell_rows(data: ExperimentData, split: str = "train") -> pd.DataFrame:
             est, pe = mean_se(r), _paper_of(paper, cl, method)
             row = {"algorithm": algo, "seed": int(seed), "method": method}
             row |= {"value": est.value, "se": est.se, "paper_value": pe[0].value}
-            row |= {"paper_se": pe[0].se, "n_policies": cl[cl["method"] == method]["policy"].nunique()}
+            row |= {
+                "paper_se": pe[0].se,
+                "n_policies": cl[cl["method"] == method]["policy"].nunique(),
+            }
             if ref is not None and method != REFERENCE:
                 cmp = paired_comparison(ref, r, seed=int(seed))
                 row |= {"diff": cmp.mean_difference, "diff_low": cmp.ci_low}

@@ -48,6 +48,8 @@ def welch_from_estimates(a: Estimate, n_a: int, b: Estimate, n_b: int) -> float:
     freedom follow Welch-Satterthwaite with the given n.
     """
     va, vb = a.se**2, b.se**2
+    if va + vb == 0:  # two constant samples (e.g. every episode timed out): no spread to test
+        return float(a.value == b.value)
     t = (a.value - b.value) / np.sqrt(va + vb)
     dof = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
     return float(2 * stats.t.sf(abs(t), dof))

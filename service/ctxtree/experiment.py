@@ -182,8 +182,7 @@ def _write_cell(out: TreeStore, cell: Cell, results: list[EvalResult]) -> None:
     episodes = [{**tag, "method": r.method, **row} for r in results for row in r.episodes]
     clusters = [{**tag, "method": r.method, **row} for r in results for row in r.clusters]
     methods = [
-        {**tag, "method": r.method, "env_steps": r.env_steps, "wall_s": r.wall_s}
-        for r in results
+        {**tag, "method": r.method, "env_steps": r.env_steps, "wall_s": r.wall_s} for r in results
     ]
     # methods.parquet last: its presence marks the cell as done
     out.write_table("episodes.parquet", pa.Table.from_pylist(episodes))

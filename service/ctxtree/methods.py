@@ -64,9 +64,7 @@ def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
     ]
 
 
-def baseline_nodes(
-    *, job: JobConfig, contexts: ContextSet, methods: list[str]
-) -> list[NodeRecord]:
+def baseline_nodes(*, job: JobConfig, contexts: ContextSet, methods: list[str]) -> list[NodeRecord]:
     """The baseline policies of ``methods`` as depth-0 nodes (base_fair first)."""
     nodes: list[NodeRecord] = []
     for method in BASELINES:
@@ -106,7 +104,9 @@ def train_baselines(
                 "context_ids": n.members,
                 "parent_checkpoint": None,
                 "architecture": "f0",
-                "env_steps": fair_steps if n.node_id == "base_fair" else node_budget(job, n.n_contexts),
+                "env_steps": fair_steps
+                if n.node_id == "base_fair"
+                else node_budget(job, n.n_contexts),
             }
             for n in pending
         }

@@ -8,12 +8,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from ctxtree.contexts import ContextSet  # noqa: E402
-from ctxtree.tree_store import TreeState  # noqa: E402
+from ctxtree.contexts import ContextSet
+from ctxtree.tree_store import TreeState
 
 MARKERS = "os^Dv<>P*X"
 DPI = 110
@@ -35,9 +35,7 @@ def _xy(contexts: ContextSet) -> tuple[np.ndarray, np.ndarray, str, str]:
     return x[:, 0], x[:, 1], names[0], names[1]
 
 
-def context_scatter(
-    contexts: ContextSet, assignments: dict[str, np.ndarray], path: Path
-) -> Path:
+def context_scatter(contexts: ContextSet, assignments: dict[str, np.ndarray], path: Path) -> Path:
     """One panel per clustering: contexts coloured by cluster, true groups as markers.
 
     Args:
@@ -54,8 +52,12 @@ def context_scatter(
                 rows = (keys == key) & (groups == g)
                 if rows.any():
                     ax.scatter(
-                        xs[rows], ys[rows], s=22, color=f"C{ci % 10}",
-                        marker=MARKERS[gi % len(MARKERS)], alpha=0.8,
+                        xs[rows],
+                        ys[rows],
+                        s=22,
+                        color=f"C{ci % 10}",
+                        marker=MARKERS[gi % len(MARKERS)],
+                        alpha=0.8,
                         label=f"{key} / {g}",
                     )
         ax.set(title=title, xlabel=xname, ylabel=yname)
@@ -104,8 +106,15 @@ def tree_drawing(state: TreeState, path: Path) -> Path:
         if node.split:
             text += f"\nsplit K={node.k}"
         colour = {"done": "#dbeafe", "failed": "#fecaca"}.get(node.status, "#f3f4f6")
-        ax.text(*pos[node.node_id], text, ha="center", va="center", fontsize=8, zorder=2,
-                bbox={"boxstyle": "round", "fc": colour, "ec": "0.4"})
+        ax.text(
+            *pos[node.node_id],
+            text,
+            ha="center",
+            va="center",
+            fontsize=8,
+            zorder=2,
+            bbox={"boxstyle": "round", "fc": colour, "ec": "0.4"},
+        )
     xs = [p[0] for p in pos.values()]
     ax.set_xlim(min(xs) - 0.7, max(xs) + 0.7)
     ax.set_ylim(-depth - 0.6, 0.6)

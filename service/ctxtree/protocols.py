@@ -60,9 +60,7 @@ def load_method(method: str, run_dir: str) -> MethodPolicy:
 
 
 def _envs(req: EvalRequest, contexts: ContextSet) -> list[ContextualEnv]:
-    cfg = env_config(
-        family=req.family, contexts=contexts, max_episode_steps=req.max_episode_steps
-    )
+    cfg = env_config(family=req.family, contexts=contexts, max_episode_steps=req.max_episode_steps)
     return [make_env(cfg) for _ in range(SLOTS)]
 
 

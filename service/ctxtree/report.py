@@ -74,8 +74,9 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
             df[col] = np.nan
     df["diff_ci"] = [
         "-" if not isinstance(p, str) else f"{d:,.3g} [{lo:,.3g}, {hi:,.3g}]"
-        for d, lo, hi, p in zip(df["diff"], df["diff_low"], df["diff_high"], df["p_paired"],
-                                strict=True)
+        for d, lo, hi, p in zip(
+            df["diff"], df["diff_low"], df["diff_high"], df["p_paired"], strict=True
+        )
     ]
     df["p_paired"] = df["p_paired"].map(lambda p: p if isinstance(p, str) else "-")
     df["p_welch"] = df["p_welch"].map(lambda p: p if isinstance(p, str) else "-")
@@ -194,9 +195,7 @@ def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list:
     keys = np.array([leaf_of.get(int(c), "-") for c in contexts.ids], dtype=object)
     images = [
         plots.tree_drawing(state, report / "tree.png").name,
-        plots.training_curves(
-            {title: pd.DataFrame(state.history)}, report / "curves.png"
-        ).name,
+        plots.training_curves({title: pd.DataFrame(state.history)}, report / "curves.png").name,
         plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
     ]
     return [(title, "```\n" + render_tree(store.uri) + "\n```", images)]
