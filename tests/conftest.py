@@ -42,11 +42,8 @@ def ray_local():
     """A plain local Ray with 2 CPUs for the whole session (what `ctxtree` starts by default)."""
     import ray
 
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}},
-    )
+    from ctxtree.ray_session import start_ray
+
+    start_ray()
     yield ray
     ray.shutdown()
