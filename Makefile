@@ -9,16 +9,23 @@ export RAY_USAGE_STATS_ENABLED := 0
 # The venv's tools (ray, python) first, as an activated venv would have them.
 export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
-.PHONY: setup demo test test-slow lint bench
+.PHONY: setup demo reproduce test test-slow lint bench
 
 setup:
 	bash scripts/setup.sh
 
-# The embedded default: Algorithm 1 on the Figure 2 toy job, local Ray with 2 CPUs (~1 min).
+# The embedded default: the full comparison (Algorithm 1, pi_base, pi_direct-cluster, the
+# oracle, the fair-budget base) on the Figure 2 toy job, local Ray with 2 CPUs (~2 min),
+# then its report (runs/toy-comparison/report/index.html).
 demo: setup
-	$(PY) -m ctxtree validate jobs/demo-toy.yaml
-	rm -rf runs/demo-toy
-	$(PY) -m ctxtree run jobs/demo-toy.yaml --run-dir runs/demo-toy
+	$(PY) -m ctxtree validate jobs/toy-comparison.yaml
+	rm -rf runs/toy-comparison
+	$(PY) -m ctxtree run jobs/toy-comparison.yaml --run-dir runs/toy-comparison
+	$(PY) -m ctxtree report runs/toy-comparison
+
+# The seven results of docs/results/ (about 1.5 h on 2 CPUs).
+reproduce: setup
+	bash scripts/reproduce.sh
 
 lint: setup
 	.venv/bin/ruff check service tests bench
@@ -36,3 +43,4 @@ bench: setup
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py
 	$(PY) bench/serve.py
+	$(PY) bench/experiment_time.py

@@ -120,7 +120,9 @@ def train_baselines(
 class MethodPolicy:
     """One method's policies behind one router: which policy acts for which context.
 
-    ``clusters`` maps each policy key to the training contexts it owns (the paper's G_k).
+    ``clusters`` maps each policy key to the training contexts it owns (the paper's G_k);
+    ``env_steps`` and ``wall_s`` sum over every policy the method trained (the tree's inner
+    nodes included), ``wall_s`` in trial seconds (parallel trials both count).
     """
 
     name: str
@@ -148,8 +150,7 @@ def load_algo1(run_dir: str) -> MethodPolicy:
         clusters={n.node_id: np.asarray(n.members) for n in leaves},
         checkpoints={n.node_id: n.checkpoint for n in leaves},
         env_steps=sum(n.env_steps for n in composite.nodes.values()),
-        wall_s=max(n.trial_end for n in composite.nodes.values())
-        - min(n.trial_start for n in composite.nodes.values()),
+        wall_s=sum(n.wall_s for n in composite.nodes.values()),
         _router=lambda c: composite.route(c.observed),
     )
 

@@ -41,7 +41,7 @@ COLUMNS = {
     "nmi": "NMI",
     "pearson": "Pearson",
     "env_steps": "env steps",
-    "wall_s": "wall s",
+    "wall_s": "trial s",
 }
 
 

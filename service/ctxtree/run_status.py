@@ -88,20 +88,50 @@ def run_status(run_dir: str) -> list[NodeStatus]:
     return out
 
 
+def experiment_status(run_dir: str) -> list[NodeStatus]:
+    """Every cell's tree and baseline nodes (``<cell>/<part>/<node>``) and its evaluation."""
+    from ctxtree.config import JobConfig
+    from ctxtree.experiment import cells_of
+
+    store = TreeStore(run_dir)
+    job = JobConfig.model_validate(store.read_json("job.json")["job"])
+    out = []
+    for cell in cells_of(job):
+        base = f"{store.uri.rstrip('/')}/cells/{cell.name}"
+        for part in ("algo1", "baselines"):
+            if TreeStore(f"{base}/{part}").exists("nodes.parquet"):
+                out += [
+                    NodeStatus(**{**asdict(r), "node_id": f"{cell.name}/{part}/{r.node_id}"})
+                    for r in run_status(f"{base}/{part}")
+                ]
+        done = TreeStore(base).exists("methods.parquet")
+        out.append(
+            NodeStatus(
+                f"{cell.name}/evaluation", "done" if done else "pending", 0, 0, None, ""
+            )
+        )
+    return out
+
+
 def render_status(run_dir: str, *, as_json: bool = False) -> str:
-    """The status table (or JSON lines) for a run directory."""
-    rows = run_status(run_dir)
+    """The status table (or JSON lines) for a run directory (a tree or an experiment)."""
+    store = TreeStore(run_dir)
+    tree = store.exists("nodes.parquet") or not store.exists("job.json")
+    rows = run_status(run_dir) if tree else experiment_status(run_dir)
     if as_json:
         return "\n".join(json.dumps(asdict(r)) for r in rows)
     if not rows:
         return f"{run_dir}: no tree stored yet"
+    width = max(12, 2 + max(len(r.node_id) for r in rows))
     lines = [
-        f"{'node':<12}{'status':<10}{'contexts':>9}{'env steps':>11}{'best return':>13}  detail"
+        f"{'node':<{width}}{'status':<10}{'contexts':>9}{'env steps':>11}{'best return':>13}"
+        "  detail"
     ]
     for r in rows:
         best = f"{r.best_return:.2f}" if r.best_return is not None else "-"
         lines.append(
-            f"{r.node_id:<12}{r.status:<10}{r.contexts:>9}{r.env_steps:>11}{best:>13}  {r.detail}"
+            f"{r.node_id:<{width}}{r.status:<10}{r.contexts:>9}{r.env_steps:>11}{best:>13}"
+            f"  {r.detail}"
         )
     counts = {s: sum(r.status == s for r in rows) for s in ("done", "running", "pending", "failed")}
     lines.append(

@@ -44,4 +44,22 @@ def job_summary(job: JobConfig) -> str:
         f"training   {t.algorithm}, {t.env_steps} env steps per policy, critic {t.architecture},"
         f" seed {t.seed}"
     )
+    tree = job.tree
+    lines.append(
+        f"tree       rule {tree.rule}, max depth {tree.max_depth}, budget {tree.budget}"
+        f", min cluster {tree.min_cluster_size}, clustering {job.clustering.method}"
+        f" ({job.clustering.metric} metric)"
+    )
+    if job.experiment is not None:
+        from ctxtree.experiment import cells_of, methods_of
+
+        e = job.experiment
+        lines.append(
+            f"experiment {', '.join(methods_of(job))}; {len(cells_of(job))} cell(s): "
+            + ", ".join(c.name for c in cells_of(job))
+        )
+        lines.append(
+            f"           {e.episodes} paired episodes, n_mc {e.n_mc} per policy"
+            f"{', held-out contexts' if e.held_out else ''}"
+        )
     return "\n".join(lines)
