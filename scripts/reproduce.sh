@@ -10,8 +10,8 @@ PY=.venv/bin/python
 COMMON=(--set "experiment.seeds=[0,1,2]" --set tree.budget=proportional)
 
 declare -A EXTRA=(
-  [dummy-pendulum]="training.env_steps=50000"
-  [transformation-pendulum]="training.env_steps=50000"
+  [dummy-pendulum]="training.env_steps=100000"
+  [transformation-pendulum]="training.env_steps=100000"
   [dummy-cartpole]="training.env_steps=40000"
   [transformation-cartpole]="training.env_steps=40000"
   [dummy-acrobot]="training.env_steps=40000"
