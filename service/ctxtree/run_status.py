@@ -106,9 +106,7 @@ def experiment_status(run_dir: str) -> list[NodeStatus]:
                 ]
         done = TreeStore(base).exists("methods.parquet")
         out.append(
-            NodeStatus(
-                f"{cell.name}/evaluation", "done" if done else "pending", 0, 0, None, ""
-            )
+            NodeStatus(f"{cell.name}/evaluation", "done" if done else "pending", 0, 0, None, "")
         )
     return out
 
