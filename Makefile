@@ -28,8 +28,8 @@ reproduce: setup
 	bash scripts/reproduce.sh
 
 lint: setup
-	.venv/bin/ruff check service tests bench
-	.venv/bin/ruff format --check service tests bench
+	.venv/bin/ruff check service tests bench scripts
+	.venv/bin/ruff format --check service tests bench scripts
 
 test: setup lint
 	$(PY) -m pytest -m "not slow" -q -p no:warnings
