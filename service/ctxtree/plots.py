@@ -70,7 +70,8 @@ def training_curves(histories: dict[str, pd.DataFrame], path: Path) -> Path:
     fig, axes = plt.subplots(1, len(histories), figsize=(5 * len(histories), 3.8), squeeze=False)
     for ax, (title, df) in zip(axes[0], histories.items(), strict=True):
         for node_id, g in df.groupby("node_id"):
-            ax.plot(g["env_steps"], g["return_mean"], label=str(node_id), lw=1.4)
+            style = "--" if node_id == "base_fair" else "-"  # it shares base's seed and start
+            ax.plot(g["env_steps"], g["return_mean"], style, label=str(node_id), lw=1.4)
         ax.set(title=title, xlabel="env steps", ylabel="mean training return")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
