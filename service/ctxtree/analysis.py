@@ -183,4 +183,10 @@ def group_table(data: ExperimentData, split: str = "train") -> pd.DataFrame:
     key = "group" if ep["group"].notna().all() else "policy"
     per_seed = ep.groupby(["algorithm", "method", key, "seed"])["return"].mean().reset_index()
     table = per_seed.groupby(["algorithm", "method", key])["return"].mean().unstack(key)
-    return table.reset_index()
+    table = table.reset_index()
+    rank = {m: i for i, m in enumerate(ORDER)}
+    return table.sort_values(
+        ["algorithm", "method"],
+        key=lambda c: c.map(rank) if c.name == "method" else c,
+        kind="stable",
+    ).reset_index(drop=True)
