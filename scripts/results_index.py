@@ -16,7 +16,7 @@ import pandas as pd
 HEAD = (
     "| job | alg | seeds | algo1 | base | direct | oracle | base (fair) "
     "| algo1 > base p<.05 (paired / paper) | algo1 > direct (paired / paper) "
-    "| ARI algo1 / direct | run |"
+    "| oracle - algo1 | ARI algo1 / direct | run |"
 )
 
 
@@ -44,6 +44,9 @@ def _row(job: str, algo: str, g: pd.DataFrame, run: str) -> str:
         val("base_fair"),
         wins("base"),
         wins("direct"),
+        f"{r.loc['oracle', 'value'] - r.loc['algo1', 'value']:,.1f}"
+        if "oracle" in r.index
+        else "-",
         ari,
         run,
     ]
@@ -60,7 +63,7 @@ def main(root: Path) -> None:
         "better with p < 0.05.",
         "",
         HEAD,
-        "|" + "---|" * 12,
+        "|" + "---|" * 13,
     ]
     for job_dir in sorted(p for p in root.iterdir() if (p / "results_train.csv").exists()):
         df = pd.read_csv(job_dir / "results_train.csv")
