@@ -7,26 +7,34 @@ No address (and no ``RAY_ADDRESS``): a plain local Ray with 2 CPUs, dashboard of
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 LOCAL_CPUS = 2
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def _loopback_only() -> None:
+@contextlib.contextmanager
+def _loopback_only() -> Iterator[None]:
     """Make a local Ray use 127.0.0.1 as its node IP, so every Ray server binds loopback only.
 
     ``ray.init(_node_ip_address="127.0.0.1")`` does not do it: Ray resolves a loopback
     address to the machine's routable IP, and Ray 2.61's servers bind to the node IP. Ray
     uses the loopback IP itself where it does not support clusters (its
-    ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER`` switch); this turns that switch off for this process
-    (the constant is read at import) and for the processes it starts. Local only: a driver
-    joining a cluster keeps its routable IP.
+    ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER`` switch); this turns that switch off while the local
+    Ray starts, in this process only (Ray's own processes get the node IP as an argument), so
+    neither child processes (a ``ray start`` of a real cluster) nor a later ``ray.init`` that
+    joins a cluster are affected.
     """
     from ray._private import ray_constants
 
-    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    before = ray_constants.ENABLE_RAY_CLUSTER
     ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        yield
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = before
 
 
 def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
@@ -40,11 +48,11 @@ def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
     if address:
         ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
         return address
-    _loopback_only()
-    ray.init(
-        num_cpus=num_cpus,
-        include_dashboard=False,
-        runtime_env=runtime_env,
-        log_to_driver=False,
-    )
+    with _loopback_only():
+        ray.init(
+            num_cpus=num_cpus,
+            include_dashboard=False,
+            runtime_env=runtime_env,
+            log_to_driver=False,
+        )
     return "local"
