@@ -95,6 +95,7 @@ def test_held_out_contexts_are_a_fresh_draw_with_the_same_groups():
         ({"episodes": 1}, "experiment.episodes"),
         ({"n_mc": 0}, "experiment.n_mc"),
         ({"bogus": 1}, "experiment.bogus"),
+        ({"baseline_architecture": "f2"}, "experiment.baseline_architecture"),
     ],
 )
 def test_bad_experiment_settings_name_the_field(experiment, field):

@@ -44,6 +44,9 @@ class ExperimentConfig(_Section):
     """Sampler seed of the held-out contexts; None: contexts.seed + 1."""
     eval_seed: int = 12345
     """Seed of the evaluation episode sets (context draws and initial states)."""
+    baseline_architecture: Literal["f0", "f1"] = "f0"
+    """Critic of the baseline policies: f0 as the paper's baselines; f1 gives them Algorithm
+    1's critic, so that a difference between algo1 and the oracle is the clustering's alone."""
     standardize_direct: bool = False
     """Standardise the raw contexts before direct K-means (the paper does not)."""
 

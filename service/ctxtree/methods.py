@@ -8,7 +8,8 @@
 - ``base_fair``: pi_base given Algorithm 1's total env steps (root included).
 
 The baselines are flat "trees" of depth-0 nodes in their own run directory, trained side by
-side as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes.
+side as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes,
+with F0 critics (``experiment.baseline_architecture: f1`` gives them Algorithm 1's F1).
 """
 
 from __future__ import annotations
@@ -98,12 +99,13 @@ def train_baselines(
         store.write_contexts(contexts, job.name)
         store.write_tree(state)
     pending = state.pending()
+    architecture = job.experiment.baseline_architecture if job.experiment else "f0"
     if pending:
         plan = {
             n.node_id: {
                 "context_ids": n.members,
                 "parent_checkpoint": None,
-                "architecture": "f0",
+                "architecture": architecture,
                 "env_steps": fair_steps
                 if n.node_id == "base_fair"
                 else node_budget(job, n.n_contexts),
