@@ -93,8 +93,9 @@ def verdicts(summary: pd.DataFrame) -> list[str]:
         n = int(r["seeds"])
         if r["method"] == "oracle":
             out.append(
-                f"{r['algorithm']}: the oracle composite is {-r['diff']:,.2f} above pi_algo1 "
-                f"(paired p per seed: {r['p_paired']})."
+                f"{r['algorithm']}: the oracle composite is {abs(r['diff']):,.2f} "
+                f"{'above' if r['diff'] < 0 else 'below'} pi_algo1 (paired p per seed: "
+                f"{r['p_paired']})."
             )
             continue
         out.append(
