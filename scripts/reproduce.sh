@@ -48,7 +48,7 @@ for job in "${@:-${ORDER[@]}}"; do
     echo "python -m ctxtree report runs/results/$job --out $out"
     echo '```'
     echo
-    echo "exit status $rc, wall time $((wall / 60)) min $((wall % 60)) s on $(nproc) CPUs, $(date -u +%F)"
+    echo "exit status $rc, wall time $((wall / 60)) min $((wall % 60)) s on $(getconf _NPROCESSORS_ONLN) CPUs, $(date -u +%F)"
   } > "$out/RUN.md"
   echo "== $job: exit $rc, $wall s"
 done
