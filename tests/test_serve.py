@@ -137,7 +137,8 @@ def test_http_endpoint_matches_the_python_api(run_dir):
                 with urllib.request.urlopen(base + "/tree", timeout=5) as resp:
                     tree = json.loads(resp.read())
                 break
-            except (urllib.error.URLError, ConnectionError):
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                # not listening yet, or the proxy is up and the replica is still starting
                 assert time.time() < deadline and proc.poll() is None, proc.stderr.read()
                 time.sleep(1)
         stored = TreeStore(str(run_dir)).read_tree()
