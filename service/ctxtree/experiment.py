@@ -99,7 +99,8 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
     """
     check_tree(job)
     contexts = sample_contexts(job.contexts)
-    for cell in cells_of(job):
+    cells = cells_of(job)
+    for cell in cells:
         check_algorithm_config(cell_job(job, cell), contexts)
     store = TreeStore(run_dir)
     if not store.check_job(job):
@@ -111,11 +112,11 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
         store.write_table("held_out.parquet", splits["held_out"].to_arrow())
     start_ray(address)
     failed = []
-    for i, cell in enumerate(cells_of(job)):
-        log(f"cell {i + 1}/{len(cells_of(job))}: {cell.name}")
+    for i, cell in enumerate(cells):
+        log(f"cell {i + 1}/{len(cells)}: {cell.name}")
         if not _run_cell(job, cell, splits, f"{store.uri.rstrip('/')}/cells/{cell.name}"):
             failed.append(cell.name)
-    return ExperimentOutcome(store.uri, [c.name for c in cells_of(job)], failed)
+    return ExperimentOutcome(store.uri, [c.name for c in cells], failed)
 
 
 def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], cell_dir: str) -> bool:

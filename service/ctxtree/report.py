@@ -24,6 +24,7 @@ from ctxtree.analysis import (
     load_experiment,
     summary_table,
 )
+from ctxtree.contexts import ContextSet
 from ctxtree.tree_store import TreeStore
 
 COLUMNS = {
@@ -156,13 +157,15 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
         g["method"] = g["method"].map(LABELS)
         png = plots.group_bars(g, report / f"groups_{algo}.png", title=f"{algo}: return by group")
         sections.append((f"{algo}: return per true group (paired)", md_table(g), [png.name]))
+    contexts = store.read_contexts()
     for cell in data.cells:
-        sections += _cell_sections(data, store, report, cell)
+        sections += _cell_sections(data, store, contexts, report, cell)
     return sections
 
 
-def _cell_sections(data: ExperimentData, store: TreeStore, report: Path, cell: str) -> list:
-    contexts = store.read_contexts()
+def _cell_sections(
+    data: ExperimentData, store: TreeStore, contexts: ContextSet, report: Path, cell: str
+) -> list:
     cl = data.clusters
     cl = cl[(cl["split"] == "train") & (cl["algorithm"] + "-seed" + cl["seed"].astype(str) == cell)]
     order = {int(c): i for i, c in enumerate(contexts.ids)}
