@@ -5,7 +5,9 @@ Reports the wall time of the whole comparison (training, both protocols on train
 held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets: < 30 min on 2
 CPUs, and Algorithm 1's env steps <= 2x pi_base's.
 
-    python bench/experiment_time.py [--set KEY=VALUE ...] [--run-dir DIR]
+    python bench/experiment_time.py [--set KEY=VALUE ...] [--repeats 2]
+
+The value is the median wall time over the repeats (min and all runs in details).
 
 Any ``--set`` is passed to ``ctxtree run`` (the defaults below give the budget measured).
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,23 +38,30 @@ DEFAULTS = [
 TARGET_MIN, TARGET_RATIO = 30.0, 2.0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--set", action="append", default=[], help="extra job overrides")
-    parser.add_argument("--run-dir", help="keep the run here (default: a temp dir)")
-    args = parser.parse_args()
-    overrides = DEFAULTS + args.set
-    run_dir = args.run_dir or tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
+def run_once(run_dir: str, overrides: list[str]) -> float:
+    """Wall seconds of one ``ctxtree run`` of the comparison into a fresh ``run_dir``."""
     cmd = [sys.executable, "-m", "ctxtree", "run", str(JOB), "--run-dir", run_dir]
     cmd += [a for o in overrides for a in ("--set", o)]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     start = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    wall = time.perf_counter() - start
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--set", action="append", default=[], help="extra job overrides")
+    parser.add_argument("--repeats", type=int, default=2, help="full runs (fresh run dirs)")
+    args = parser.parse_args()
+    overrides = DEFAULTS + args.set
+    walls = []
+    for _ in range(args.repeats):
+        run_dir = tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
+        walls.append(run_once(run_dir, overrides))
     methods = pd.read_parquet(next(Path(run_dir).glob("cells/*/methods.parquet")))
     steps = dict(zip(methods["method"], methods["env_steps"].astype(int), strict=True))
     ratio = steps["algo1"] / steps["base"]
-    minutes = wall / 60
+    minutes = statistics.median(walls) / 60
     path = write_result(
         name="experiment_time",
         metric="wall time of the full Dummy-Pendulum comparison (3 methods, N=200), 2 CPUs",
@@ -61,13 +71,17 @@ def main() -> None:
         passed=minutes < TARGET_MIN and ratio <= TARGET_RATIO,
         details={
             "overrides": overrides,
+            "wall_min": {
+                "min": round(min(walls) / 60, 2),
+                "median": round(minutes, 2),
+                "all": [round(w / 60, 2) for w in walls],
+            },
             "env_steps": steps,
             "algo1_over_base_env_steps": round(ratio, 3),
             "policy_wall_s": dict(zip(methods["method"], methods["wall_s"].round(1), strict=True)),
-            "run_dir": run_dir,
         },
     )
-    print(f"{minutes:.1f} min, algo1/base env steps {ratio:.2f}; wrote {path}")
+    print(f"median {minutes:.1f} min, algo1/base env steps {ratio:.2f}; wrote {path}")
 
 
 if __name__ == "__main__":
