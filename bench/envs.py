@@ -22,7 +22,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gymnasium as gym
 import numpy as np
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.carl_family import (
     CARLAcrobot,
@@ -30,6 +29,7 @@ from ctxtree.envs.carl_family import (
     CARLPendulum,
     carl_contexts,
 )
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 
 from common import write_result

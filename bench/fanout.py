@@ -20,10 +20,10 @@ import ray
 import yaml
 from ray import tune
 
-from ctxtree.contexts import sample_contexts
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import parse_job
-from ctxtree.node_trainable import level_trainable
 from ctxtree.ray_session import LOCAL_CPUS, start_ray
+from ctxtree.tree.trial import level_trainable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ctxtree.composite import CompositePolicy
+from ctxtree.tree.composite import CompositePolicy
 
 from common import write_result
 

@@ -29,11 +29,11 @@ from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.tune.registry import register_env
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import make_env
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
-from ctxtree.training import build_algorithm_config, env_steps_of
+from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
 
 from common import write_result
 

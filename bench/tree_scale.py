@@ -20,13 +20,13 @@ from pathlib import Path
 import torch
 import yaml
 
-from ctxtree.clustering import partition
-from ctxtree.contexts import sample_contexts
+from ctxtree.config.tree import ClusteringConfig
 from ctxtree.envs import env_config, make_env
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import parse_job
-from ctxtree.training import module_spec
-from ctxtree.tree_config import ClusteringConfig
-from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.training.algorithm import module_spec
+from ctxtree.tree.clustering import partition
+from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
 from common import write_result
 

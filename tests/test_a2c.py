@@ -9,11 +9,11 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
 from ray.rllib.evaluation.postprocessing import Postprocessing
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.models.a2c import A2C, A2CConfig
-from ctxtree.training import build_algorithm_config, train_policy, trained_steps_of
+from ctxtree.training.algorithm import build_algorithm_config, train_policy, trained_steps_of
 
 from conftest import JOBS
 

@@ -8,10 +8,10 @@ import pyarrow as pa
 import pytest
 from scipy import stats
 
-from ctxtree.analysis import cell_rows, group_table, load_experiment, summary_table
+from ctxtree.experiments.analysis import cell_rows, group_table, load_experiment, summary_table
+from ctxtree.experiments.report import md_table, verdicts
 from ctxtree.job import load_job
-from ctxtree.report import md_table, verdicts
-from ctxtree.tree_store import TreeStore
+from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS
 

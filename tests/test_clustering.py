@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ctxtree.clustering import decide_split, partition
-from ctxtree.tree_config import ClusteringConfig, TreeConfig
+from ctxtree.config.tree import ClusteringConfig, TreeConfig
+from ctxtree.tree.clustering import partition
+from ctxtree.tree.split_rule import decide_split
 
 
 def blobs(*centres, n: int = 30, std: float = 0.1, seed: int = 0) -> np.ndarray:
@@ -99,7 +100,7 @@ def test_large_nodes_use_a_silhouette_sample():
 def test_direct_partition_follows_the_raw_scale_unless_standardised():
     from sklearn.metrics import adjusted_rand_score
 
-    from ctxtree.clustering import direct_partition
+    from ctxtree.tree.clustering import direct_partition
 
     rng = np.random.default_rng(0)
     # feature 0: two far groups (+-100); feature 1: two close but tight groups (+-1)

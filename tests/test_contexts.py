@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from ctxtree.cli import main
-from ctxtree.contexts import ContextSet, read_contexts, sample_contexts
+from ctxtree.envs.contexts import ContextSet, read_contexts, sample_contexts
 from ctxtree.job import load_job, parse_job
 
 from conftest import JOBS, feature, job_dict

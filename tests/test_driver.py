@@ -18,8 +18,8 @@ import yaml
 from sklearn.metrics import adjusted_rand_score
 
 from ctxtree.cli import main
-from ctxtree.policy import load_module
-from ctxtree.tree_store import TreeStore
+from ctxtree.training.policy import load_module
+from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS
 
@@ -219,10 +219,10 @@ def test_children_start_from_the_parent_weights_but_keep_their_own_statistics(ra
     import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
 
-    from ctxtree.contexts import sample_contexts
+    from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import load_job
-    from ctxtree.node_trainable import _init_from_parent
-    from ctxtree.training import build_algorithm_config
+    from ctxtree.training.algorithm import build_algorithm_config
+    from ctxtree.tree.trial import _init_from_parent
 
     job = load_job(JOBS / "demo-toy.yaml")
     contexts = sample_contexts(job.contexts)
@@ -254,10 +254,10 @@ def test_children_start_from_the_parent_weights_but_keep_their_own_statistics(ra
 def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     from ray import tune
 
-    from ctxtree.contexts import sample_contexts
+    from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import parse_job
     from ctxtree.models.f0 import F0Module
-    from ctxtree.node_trainable import level_trainable
+    from ctxtree.tree.trial import level_trainable
 
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 1000

@@ -6,9 +6,9 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
-from ctxtree.contexts import sample_contexts
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
-from ctxtree.training import build_algorithm_config, learner_embeddings, train_policy
+from ctxtree.training.algorithm import build_algorithm_config, learner_embeddings, train_policy
 
 from conftest import JOBS
 

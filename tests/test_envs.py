@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env
 from ctxtree.envs.asset_allocation import AssetAllocationContextEnv
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job, parse_job
 
 from conftest import JOBS, feature, job_dict

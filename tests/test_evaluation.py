@@ -6,18 +6,17 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import env_config, make_env
-from ctxtree.evaluation import (
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.experiments.statistics import (
     Estimate,
     composite_value,
     mean_se,
     paired_comparison,
-    paired_episode_set,
-    run_episodes,
     welch_from_estimates,
 )
 from ctxtree.job import load_job
+from ctxtree.training.rollout import paired_episode_set, run_episodes
 
 from conftest import JOBS
 

@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 from matplotlib import image
 
-from ctxtree.contexts import ContextSet
-from ctxtree.methods import load_baseline
-from ctxtree.tree_store import TreeStore
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments.baselines import load_baseline
+from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS
 

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
-from ctxtree.clustering import cluster_quality
 from ctxtree.config import ConfigError
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import env_config, make_env
-from ctxtree.evaluation import Episode, run_episodes
-from ctxtree.experiment import cell_job, cells_of, held_out_contexts, methods_of
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.experiments.protocols import paper_episodes
+from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, methods_of
+from ctxtree.experiments.statistics import cluster_quality
 from ctxtree.job import load_job, parse_job
-from ctxtree.node_trainable import node_budget
-from ctxtree.protocols import paper_episodes
+from ctxtree.training.rollout import Episode, run_episodes
+from ctxtree.tree.trial import node_budget
 
 from conftest import JOBS, job_dict
 

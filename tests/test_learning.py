@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from ctxtree.contexts import sample_contexts
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
-from ctxtree.training import build_algorithm_config, train_policy
+from ctxtree.training.algorithm import build_algorithm_config, train_policy
 
 from conftest import JOBS
 

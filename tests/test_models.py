@@ -8,10 +8,10 @@ import torch
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
-from ctxtree.training import module_spec
+from ctxtree.training.algorithm import module_spec
 
 from conftest import JOBS
 

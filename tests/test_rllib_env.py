@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import env_config, register_envs
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 
 from conftest import JOBS

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import yaml
 
-from ctxtree.composite import CompositePolicy
-from ctxtree.serve import PayloadError, parse_act_payload
-from ctxtree.tree_store import TreeStore
+from ctxtree.serving.app import PayloadError, parse_act_payload
+from ctxtree.tree.composite import CompositePolicy
+from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS
 

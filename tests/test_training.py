@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ctxtree.contexts import sample_contexts
 from ctxtree.envs import env_config, make_env
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
-from ctxtree.policy import GreedyPolicy, greedy_returns, load_module
-from ctxtree.training import (
+from ctxtree.training.algorithm import (
     NoSamplesError,
     build_algorithm_config,
     learner_embeddings,
     train_policy,
 )
+from ctxtree.training.policy import GreedyPolicy, greedy_returns, load_module
 
 from conftest import JOBS
 

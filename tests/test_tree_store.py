@@ -8,7 +8,7 @@ import pytest
 
 from ctxtree.config import ConfigError
 from ctxtree.job import load_job
-from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
 from conftest import JOBS
 

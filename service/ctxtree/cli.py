@@ -17,10 +17,11 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from ctxtree.contexts import sample_contexts
-    from ctxtree.job import check_tree, load_job
+    from ctxtree.config.checks import check_tree
+    from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.job import load_job
     from ctxtree.summary import job_summary
-    from ctxtree.training import check_algorithm_config
+    from ctxtree.training.algorithm import check_algorithm_config
 
     job = load_job(args.job, overrides=args.set)
     check_tree(job)
@@ -30,7 +31,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_contexts(args: argparse.Namespace) -> int:
-    from ctxtree.contexts import sample_contexts, write_contexts
+    from ctxtree.envs.contexts import sample_contexts, write_contexts
     from ctxtree.job import load_job
 
     job = load_job(args.job)
@@ -42,7 +43,7 @@ def _cmd_contexts(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from ctxtree.job import load_job
-    from ctxtree.single_policy import TrainRequest, train_single_policy
+    from ctxtree.training.single_policy import TrainRequest, train_single_policy
 
     job = load_job(args.job)
     request = TrainRequest(
@@ -65,14 +66,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
     if job.experiment is not None:
-        from ctxtree.experiment import run_experiment
-        from ctxtree.report import headline
+        from ctxtree.experiments.report import headline
+        from ctxtree.experiments.runner import run_experiment
 
         outcome = run_experiment(job, run_dir, address=args.address)
         print(headline(run_dir))
         return EXIT_OK if outcome.ok else EXIT_FAILED
-    from ctxtree.driver import run_job
-    from ctxtree.tree_view import render_tree
+    from ctxtree.tree.driver import run_job
+    from ctxtree.tree.view import render_tree
 
     tree = run_job(job, run_dir, address=args.address)
     print(render_tree(run_dir))
@@ -80,7 +81,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from ctxtree.report import write_report
+    from ctxtree.experiments.report import write_report
 
     try:
         index = write_report(args.run_dir, out=args.out)
@@ -91,7 +92,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_tree(args: argparse.Namespace) -> int:
-    from ctxtree.tree_view import render_tree
+    from ctxtree.tree.view import render_tree
 
     print(render_tree(args.run_dir))
     return EXIT_OK
@@ -105,8 +106,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from ctxtree.composite import CompositePolicy
-    from ctxtree.serve import serve_forever
+    from ctxtree.serving.app import serve_forever
+    from ctxtree.tree.composite import CompositePolicy
 
     try:
         CompositePolicy.load(args.run_dir)  # refuse an unfinished tree before Ray starts

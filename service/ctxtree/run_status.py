@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pyarrow.fs as pafs
 
-from ctxtree.tree_store import TreeStore
+from ctxtree.tree.store import TreeStore
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ def run_status(run_dir: str) -> list[NodeStatus]:
 def experiment_status(run_dir: str) -> list[NodeStatus]:
     """Every cell's tree and baseline nodes (``<cell>/<part>/<node>``) and its evaluation."""
     from ctxtree.config import JobConfig
-    from ctxtree.experiment import cells_of
+    from ctxtree.experiments.runner import cells_of
 
     store = TreeStore(run_dir)
     job = JobConfig.model_validate(store.read_json("job.json")["job"])

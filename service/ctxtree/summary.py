@@ -51,7 +51,7 @@ def job_summary(job: JobConfig) -> str:
         f" ({job.clustering.metric} metric)"
     )
     if job.experiment is not None:
-        from ctxtree.experiment import cells_of, methods_of
+        from ctxtree.experiments.runner import cells_of, methods_of
 
         e = job.experiment
         lines.append(

@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 from or_gym.envs.finance.portfolio_opt import PortfolioOptEnv
 
-from ctxtree.contexts import ContextSet
 from ctxtree.envs.base import ContextualEnv
+from ctxtree.envs.contexts import ContextSet
 
 PERIODS = 10
 START_PRICE = 10.0

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from ctxtree.contexts import ContextSet
+from ctxtree.envs.contexts import ContextSet
 
 OBS = "obs"
 CONTEXT = "context"

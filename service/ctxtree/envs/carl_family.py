@@ -16,8 +16,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from ctxtree.contexts import ContextSet
 from ctxtree.envs.base import OBS, ContextualEnv
+from ctxtree.envs.contexts import ContextSet
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # carl initialises pygame's display at import
 # ConfigSpace (under CARL) divides by a zero-width range for unbounded features on every reset.

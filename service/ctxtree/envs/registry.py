@@ -8,8 +8,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from ctxtree.contexts import ContextSet
 from ctxtree.envs.base import ContextualEnv
+from ctxtree.envs.contexts import ContextSet
 
 ENV_NAME = "ctxtree-contextual"
 

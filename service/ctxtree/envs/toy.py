@@ -14,8 +14,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ctxtree.contexts import ContextSet
 from ctxtree.envs.base import ContextualEnv
+from ctxtree.envs.contexts import ContextSet
 
 C1_WEIGHT = 0.01
 NOISE_STD = 0.1

@@ -8,16 +8,14 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from ctxtree.config.base import StrictSection
 
 Algorithm = Literal["ppo", "a2c", "appo"]
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ModelConfig(_Section):
+class ModelConfig(StrictSection):
     """Network sizes shared by the F0 and F1 modules."""
 
     hidden: list[int] = Field(default=[64, 64], min_length=1)
@@ -28,7 +26,7 @@ class ModelConfig(_Section):
     """Hidden activation."""
 
 
-class Hyperparameters(_Section):
+class Hyperparameters(StrictSection):
     """Hyperparameters every algorithm reads; each override section may replace any of them."""
 
     lr: float | None = Field(default=None, gt=0)
@@ -56,12 +54,8 @@ class Hyperparameters(_Section):
     """PPO value clip on the squared error; the default is effectively off (1e6): returns of
     -1000 (Pendulum) would otherwise be clamped to a constant, gradient-free loss."""
 
-    model_config = ConfigDict(
-        extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True
-    )
 
-
-class TrainingConfig(_Section):
+class TrainingConfig(StrictSection):
     """How every policy of the job is trained."""
 
     algorithm: Algorithm = "ppo"

@@ -2,7 +2,7 @@
 
 Example::
 
-    from ctxtree.composite import CompositePolicy
+    from ctxtree.tree.composite import CompositePolicy
 
     policy = CompositePolicy.load("runs/demo-toy")
     actions, leaves = policy.act(obs_batch, context_batch)   # numpy in, numpy out, no Ray
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ctxtree.config import JobConfig
-from ctxtree.policy import GreedyPolicy, load_module
-from ctxtree.tree_store import NodeRecord, TreeStore
+from ctxtree.training.policy import GreedyPolicy, load_module
+from ctxtree.tree.store import NodeRecord, TreeStore
 
 
 @dataclass(frozen=True)

@@ -20,15 +20,15 @@ import numpy as np
 from ray import tune
 from ray.tune import Callback
 
-from ctxtree.clustering import SplitDecision, decide_split
 from ctxtree.config import JobConfig
-from ctxtree.contexts import ContextSet, sample_contexts
-from ctxtree.job import check_tree
-from ctxtree.node_trainable import level_trainable, node_budget
-from ctxtree.policy import load_module
+from ctxtree.config.checks import check_tree
+from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
-from ctxtree.training import check_algorithm_config
-from ctxtree.tree_store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.training.algorithm import check_algorithm_config
+from ctxtree.training.policy import load_module
+from ctxtree.tree.split_rule import SplitDecision, decide_split
+from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.tree.trial import level_trainable, node_budget
 
 ROOT_ID = "0"
 
@@ -129,7 +129,7 @@ def train_level(
     """Train every node of one level as trials of one Tuner; record what each spent.
 
     Args:
-        plan: node id -> trial plan (see :func:`ctxtree.node_trainable.train_node`); None
+        plan: node id -> trial plan (see :func:`ctxtree.tree.trial.train_node`); None
             plans Algorithm 1's nodes (F1, per-node budget, parent init as configured).
     """
     log(

@@ -1,7 +1,7 @@
 """The two evaluation protocols, run for one method of one cell, and the routing it used.
 
 - **paired**: a common episode set (context id + initial-state seed, stratified by true
-  group; see :func:`ctxtree.evaluation.paired_episode_set`) shared by every method; each
+  group; see :func:`ctxtree.training.rollout.paired_episode_set`) shared by every method; each
   method routes each episode's context to its own policy.
 - **paper** (Section V): every policy runs ``n_mc`` episodes on contexts drawn at random
   (with replacement) from its own cluster; the composite is the size-weighted mean.
@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from ctxtree.contexts import ContextSet
 from ctxtree.envs import ContextualEnv, env_config, make_env
-from ctxtree.evaluation import Episode, run_episodes
-from ctxtree.methods import MethodPolicy, load_algo1, load_baseline
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments.baselines import MethodPolicy, load_algo1, load_baseline
+from ctxtree.training.rollout import Episode, run_episodes
 
 SLOTS = 32
 """Episodes run in lockstep (one batched forward pass per step)."""

@@ -1,6 +1,6 @@
 """The methods a comparison trains and evaluates, each as policies behind one router.
 
-- ``algo1``: Algorithm 1's tree (:mod:`ctxtree.driver`), routed by :class:`CompositePolicy`.
+- ``algo1``: Algorithm 1's tree (:mod:`ctxtree.tree.driver`), routed by :class:`CompositePolicy`.
 - ``base``: one F0 policy on all contexts (pi_base).
 - ``direct``: K-means on the raw contexts, same K choice as Algorithm 1, one F0 policy per
   cluster (pi_direct-cluster); unseen contexts go to the nearest centroid.
@@ -18,14 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctxtree.clustering import direct_partition
-from ctxtree.composite import CompositePolicy
 from ctxtree.config import JobConfig
-from ctxtree.contexts import ContextSet
-from ctxtree.driver import log, train_level
-from ctxtree.node_trainable import node_budget
-from ctxtree.policy import GreedyPolicy
-from ctxtree.tree_store import NodeRecord, TreeState, TreeStore
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.training.policy import GreedyPolicy
+from ctxtree.tree.clustering import direct_partition
+from ctxtree.tree.composite import CompositePolicy
+from ctxtree.tree.driver import log, train_level
+from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
+from ctxtree.tree.trial import node_budget
 
 BASELINES = ("base_fair", "base", "direct", "oracle")  # base_fair first: the longest trial
 

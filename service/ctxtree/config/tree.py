@@ -4,14 +4,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from ctxtree.config.base import StrictSection
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ClusteringConfig(_Section):
+class ClusteringConfig(StrictSection):
     """Clustering of context embeddings (scikit-learn)."""
 
     method: Literal["kmeans", "dbscan"] = "kmeans"
@@ -36,7 +34,7 @@ class ClusteringConfig(_Section):
     ctxtree.models.f1) or "raw" (phi_c as the paper writes it)."""
 
 
-class TreeConfig(_Section):
+class TreeConfig(StrictSection):
     """Algorithm 1's tree: split rule, depth, sizes, children's initialisation, budgets."""
 
     rule: Literal["paper", "structure"] = "paper"

@@ -5,16 +5,13 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
-from ctxtree.training_config import Algorithm
+from ctxtree.config.base import StrictSection
+from ctxtree.config.training import Algorithm
 
 Method = Literal["algo1", "base", "direct", "oracle", "base_fair"]
 METHODS: tuple[str, ...] = ("algo1", "base", "direct", "oracle", "base_fair")
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _unique(values: list, what: str) -> list:
@@ -23,7 +20,7 @@ def _unique(values: list, what: str) -> list:
     return values
 
 
-class ExperimentConfig(_Section):
+class ExperimentConfig(StrictSection):
     """A comparison of methods (Section V): every method for every algorithm and seed."""
 
     methods: list[Method] | None = Field(default=None, min_length=1)

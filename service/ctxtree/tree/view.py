@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ctxtree.tree_store import NodeRecord, TreeState, TreeStore
+from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
 
 
 def _line(node: NodeRecord) -> str:

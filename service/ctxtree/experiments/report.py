@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ctxtree import plots
-from ctxtree.analysis import (
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments import plots
+from ctxtree.experiments.analysis import (
     LABELS,
     ExperimentData,
     cell_rows,
@@ -24,8 +25,7 @@ from ctxtree.analysis import (
     load_experiment,
     summary_table,
 )
-from ctxtree.contexts import ContextSet
-from ctxtree.tree_store import TreeStore
+from ctxtree.tree.store import TreeStore
 
 COLUMNS = {
     "method": "method",
@@ -191,7 +191,7 @@ def _cell_sections(
 
 
 def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list:
-    from ctxtree.tree_view import render_tree
+    from ctxtree.tree.view import render_tree
 
     state = store.read_tree()
     contexts = store.read_contexts()

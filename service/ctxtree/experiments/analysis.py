@@ -16,15 +16,15 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ctxtree.clustering import cluster_quality
-from ctxtree.evaluation import (
+from ctxtree.experiments.statistics import (
     Estimate,
+    cluster_quality,
     composite_value,
     mean_se,
     paired_comparison,
     welch_from_estimates,
 )
-from ctxtree.tree_store import TreeStore
+from ctxtree.tree.store import TreeStore
 
 REFERENCE = "algo1"
 ORDER = ("algo1", "base", "direct", "oracle", "base_fair")

@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ctxtree.contexts import ContextSet
-from ctxtree.tree_store import TreeState
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.tree.store import TreeState
 
 MARKERS = "os^Dv<>P*X"
 DPI = 110

@@ -1,8 +1,7 @@
-"""Clustering context embeddings, and the split rules of Algorithm 1.
+"""Clustering contexts: one node's embeddings, or (pi_direct-cluster) the raw context vectors.
 
 ``partition`` clusters one node's embeddings (K-means with K fixed or chosen by the highest
-silhouette, or DBSCAN); ``decide_split`` applies the configured rule and says why a node did
-or did not split, with the value the rule computed.
+silhouette, or DBSCAN); :mod:`ctxtree.tree.split_rule` decides whether the node splits.
 """
 
 from __future__ import annotations
@@ -11,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.cluster import DBSCAN, KMeans
-from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score, silhouette_samples
+from sklearn.metrics import silhouette_samples
 
-from ctxtree.tree_config import ClusteringConfig, TreeConfig
+from ctxtree.config.tree import ClusteringConfig
 
 
 @dataclass(frozen=True)
@@ -105,62 +104,6 @@ def partition(embeddings: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 
     return _kmeans(x, cfg, min_size) if cfg.method == "kmeans" else _dbscan(x, cfg, min_size)
 
 
-@dataclass(frozen=True)
-class SplitDecision:
-    """Whether a node splits, why, the value the rule computed, and the partition used."""
-
-    split: bool
-    reason: str
-    rule_value: float | None
-    partition: Partition | None
-
-
-def decide_split(
-    *,
-    embeddings: np.ndarray,
-    node_silhouette: float | None,
-    depth: int,
-    tree: TreeConfig,
-    clustering: ClusteringConfig,
-) -> SplitDecision:
-    """Apply Algorithm 1's stopping criterion to one trained node.
-
-    Args:
-        embeddings: phi_c of the node's members, from the node's own trained critic.
-        node_silhouette: the node's silhouette in the partition that created it (None: root).
-        depth: the node's depth (root 0).
-    """
-    if depth >= tree.max_depth:
-        return SplitDecision(False, f"max depth {tree.max_depth} reached", None, None)
-    part = partition(embeddings, clustering, min_size=tree.min_cluster_size)
-    if tree.rule == "paper":
-        value = node_silhouette
-        if value is not None and value >= tree.epsilon:
-            return SplitDecision(
-                False, f"silhouette {value:.3f} >= epsilon {tree.epsilon}", value, part
-            )
-        why = (
-            "root is always a candidate"
-            if value is None
-            else (f"silhouette {value:.3f} < epsilon {tree.epsilon}")
-        )
-    else:
-        value = None if part is None else part.silhouette
-        if value is not None and value < tree.threshold:
-            return SplitDecision(
-                False, f"best silhouette {value:.3f} < threshold {tree.threshold}", value, part
-            )
-        why = "" if value is None else f"best silhouette {value:.3f} >= threshold {tree.threshold}"
-    if part is None:
-        return SplitDecision(
-            False,
-            f"no partition with every cluster >= {tree.min_cluster_size} contexts",
-            value,
-            None,
-        )
-    return SplitDecision(True, f"{why}: K={part.k} (silhouette {part.silhouette:.3f})", value, part)
-
-
 def direct_partition(
     contexts: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1, standardize: bool = False
 ) -> Partition | None:
@@ -173,37 +116,3 @@ def direct_partition(
     if standardize:
         x = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
     return partition(x, cfg, min_size=min_size)
-
-
-@dataclass(frozen=True)
-class ClusterQuality:
-    """How well a clustering recovers the declared true groups."""
-
-    ari: float
-    """Adjusted Rand index (1: identical partitions, about 0: chance)."""
-    nmi: float
-    """Normalised mutual information (0..1)."""
-    pearson: float
-    """The paper's Pearson correlation, generalised: r between each context's true-group
-    indicators and their means over its cluster (the correlation ratio; equals |phi| for
-    two clusters and two groups, 0 when every cluster has the population's group mix)."""
-
-
-def cluster_quality(labels: np.ndarray, groups: np.ndarray) -> ClusterQuality:
-    """ARI, NMI and the paper's Pearson correlation of cluster ``labels`` to true ``groups``."""
-    labels, groups = np.asarray(labels), np.asarray(groups)
-    onehot = (groups[:, None] == np.unique(groups)[None, :]).astype(np.float64)
-    cluster_means = np.zeros_like(onehot)
-    for label in np.unique(labels):
-        rows = labels == label
-        cluster_means[rows] = onehot[rows].mean(axis=0)
-    # The cluster means are the least-squares fit of the indicators on the clusters, so
-    # r = sqrt(between-cluster / total sum of squares).
-    total = float(np.sum((onehot - onehot.mean(axis=0)) ** 2))
-    between = float(np.sum((cluster_means - onehot.mean(axis=0)) ** 2))
-    pearson = float(np.sqrt(between / total)) if total > 0 else 0.0
-    return ClusterQuality(
-        ari=float(adjusted_rand_score(groups, labels)),
-        nmi=float(normalized_mutual_info_score(groups, labels)),
-        pearson=pearson,
-    )

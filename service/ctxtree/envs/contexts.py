@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, ContextsConfig, JobConfig, RangeSpec
-from ctxtree.parameters import FAMILY_PARAMETERS, MISNAMED
+from ctxtree.envs.parameters import FAMILY_PARAMETERS, MISNAMED
 
 SCHEMA_VERSION = "1"
 FEATURE_PREFIX = "feature_"

@@ -18,10 +18,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
-from ctxtree.contexts import sample_contexts, write_contexts
 from ctxtree.envs import env_config, make_env
-from ctxtree.policy import GreedyPolicy, greedy_returns
+from ctxtree.envs.contexts import sample_contexts, write_contexts
 from ctxtree.ray_session import start_ray
+from ctxtree.training.policy import GreedyPolicy, greedy_returns
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def _check_out(out: Path) -> None:
 
 def train_single_policy(request: TrainRequest) -> TrainSummary:
     """Train, checkpoint and greedily evaluate one policy on all of the job's contexts."""
-    from ctxtree.training import (
+    from ctxtree.training.algorithm import (
         build_algorithm_config,
         check_algorithm_config,
         learner_embeddings,

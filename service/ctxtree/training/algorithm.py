@@ -31,13 +31,13 @@ from ray.rllib.utils.metrics import (
 )
 
 from ctxtree.config import ConfigError, JobConfig
-from ctxtree.contexts import ContextSet
+from ctxtree.config.training import Algorithm as AlgorithmName
+from ctxtree.config.training import Hyperparameters, TrainingConfig
 from ctxtree.envs import env_config, register_envs
+from ctxtree.envs.contexts import ContextSet
 from ctxtree.models.a2c import A2CConfig
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
-from ctxtree.training_config import Algorithm as AlgorithmName
-from ctxtree.training_config import Hyperparameters, TrainingConfig
 
 ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
     "ppo": PPOConfig,

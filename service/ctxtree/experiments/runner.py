@@ -22,16 +22,16 @@ from dataclasses import dataclass
 import pyarrow as pa
 
 from ctxtree.config import JobConfig
-from ctxtree.contexts import ContextSet, sample_contexts
-from ctxtree.driver import log, run_job
-from ctxtree.evaluation import paired_episode_set
-from ctxtree.experiment_config import METHODS
-from ctxtree.job import check_tree
-from ctxtree.methods import train_baselines
-from ctxtree.protocols import EvalRequest, EvalResult, evaluate_method
+from ctxtree.config.checks import check_tree
+from ctxtree.config.experiment import METHODS
+from ctxtree.envs.contexts import ContextSet, sample_contexts
+from ctxtree.experiments.baselines import train_baselines
+from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
 from ctxtree.ray_session import start_ray
-from ctxtree.training import check_algorithm_config
-from ctxtree.tree_store import TreeStore
+from ctxtree.training.algorithm import check_algorithm_config
+from ctxtree.training.rollout import paired_episode_set
+from ctxtree.tree.driver import log, run_job
+from ctxtree.tree.store import TreeStore
 
 TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
 

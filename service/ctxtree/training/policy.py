@@ -17,7 +17,7 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.spaces.space_utils import unsquash_action
 
 from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
-from ctxtree.evaluation import Episode, run_episodes
+from ctxtree.training.rollout import Episode, run_episodes
 
 MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
 

@@ -20,9 +20,9 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.tune import Checkpoint
 
 from ctxtree.config import JobConfig
-from ctxtree.contexts import ContextSet
-from ctxtree.policy import load_module
-from ctxtree.training import build_algorithm_config, train_policy
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.training.algorithm import build_algorithm_config, train_policy
+from ctxtree.training.policy import load_module
 
 CHECKPOINT_EVERY = 5
 # Fault injection for tests and drills: comma-separated node ids whose trials raise at start.

@@ -3,7 +3,7 @@
 A run directory (local path or any URI pyarrow understands) holds:
 
 - ``job.json``         the validated job, its config hash and the schema version;
-- ``contexts.parquet`` the context table (see ctxtree.contexts);
+- ``contexts.parquet`` the context table (see ctxtree.envs.contexts);
 - ``nodes.parquet``    one row per tree node (:data:`NODE_SCHEMA`);
 - ``members.parquet``  (node_id, context_id): which contexts each node trains on;
 - ``embeddings.parquet`` (node_id, context_id, embedding, label): phi_c of each node's
@@ -27,7 +27,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
-from ctxtree.contexts import ContextSet
+from ctxtree.envs.contexts import ContextSet
 
 SCHEMA_VERSION = "1"
 NODE_STATUSES = ("pending", "done", "failed")

@@ -99,7 +99,7 @@ def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
     @serve.deployment(ray_actor_options={"num_cpus": 0})
     class CompositeServer:
         def __init__(self) -> None:
-            from ctxtree.composite import CompositePolicy
+            from ctxtree.tree.composite import CompositePolicy
 
             self.policy = CompositePolicy.load(run_dir)
             for leaf in tree_summary(self.policy)["leaves"]:

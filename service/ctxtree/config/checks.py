@@ -1,0 +1,39 @@
+"""Cross-section checks a job's schema alone cannot express (the tree against N, methods)."""
+
+from __future__ import annotations
+
+from ctxtree.config.base import ConfigError
+from ctxtree.config.job import JobConfig
+
+
+def check_tree(job: JobConfig) -> None:
+    """The clustering and tree settings must be satisfiable by the job's N contexts.
+
+    Checked by ``ctxtree validate`` and before Algorithm 1 runs (a job trained only as one
+    policy, e.g. with ``ctxtree train``, may have fewer contexts than a split needs).
+    """
+    n, k, size = job.contexts.n, job.clustering.k, job.tree.min_cluster_size
+    if k is not None and k > n:
+        raise ConfigError("clustering.k", k, f"exceeds the number of contexts n = {n}")
+    if 2 * size > n or (k is not None and k * size > n):
+        parts = k or 2
+        raise ConfigError(
+            "tree.min_cluster_size",
+            size,
+            f"no split of n = {n} contexts into {parts} clusters can meet it",
+        )
+
+
+def check_experiment(job: JobConfig) -> None:
+    """The experiment's methods must be runnable on the job (oracle needs true groups)."""
+    exp = job.experiment
+    if exp is None or exp.methods is None:
+        return
+    if "oracle" in exp.methods and not job.contexts.groups:
+        raise ConfigError(
+            "experiment.methods", exp.methods, "oracle needs true groups (contexts.groups)"
+        )
+    if "base_fair" in exp.methods and "algo1" not in exp.methods:
+        raise ConfigError(
+            "experiment.methods", exp.methods, "base_fair needs algo1 (its budget is algo1's)"
+        )

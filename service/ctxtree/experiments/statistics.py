@@ -1,0 +1,114 @@
+"""Evaluation statistics: the paper's composite value, Welch's test, a paired comparison, and
+how well a clustering recovers the true groups.
+
+The paper (Section V) evaluates each cluster's policy on contexts drawn from its own cluster
+and reports the composite as the size-weighted mean of the cluster values, with a standard
+error from the weighted sum assuming independence; methods are compared with Welch's t-test.
+The paired protocol evaluates every method on one common, stratified set of episodes
+(context id and initial-state seed), so per-episode differences can be tested directly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean with its standard error."""
+
+    value: float
+    se: float
+
+
+def mean_se(returns: Sequence[float]) -> Estimate:
+    """Mean and standard error (ddof=1) of episode returns."""
+    x = np.asarray(returns, dtype=np.float64)
+    return Estimate(float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))))
+
+
+def composite_value(estimates: Sequence[Estimate], sizes: Sequence[int]) -> Estimate:
+    """The paper's composite: weights |G_k| / sum |G|, SE = sqrt(sum w_k^2 se_k^2)."""
+    w = np.asarray(sizes, dtype=np.float64)
+    w = w / w.sum()
+    values = np.array([e.value for e in estimates])
+    ses = np.array([e.se for e in estimates])
+    return Estimate(float(w @ values), float(np.sqrt(np.sum(w**2 * ses**2))))
+
+
+def welch_from_estimates(a: Estimate, n_a: int, b: Estimate, n_b: int) -> float:
+    """Two-sided p-value of Welch's t-test from means, standard errors and sample sizes.
+
+    Works for composite values too (their SE already combines the clusters); the degrees of
+    freedom follow Welch-Satterthwaite with the given n.
+    """
+    va, vb = a.se**2, b.se**2
+    if va + vb == 0:  # two constant samples (e.g. every episode timed out): no spread to test
+        return float(a.value == b.value)
+    t = (a.value - b.value) / np.sqrt(va + vb)
+    dof = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
+    return float(2 * stats.t.sf(abs(t), dof))
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """Per-episode differences of method A minus method B on a common episode set."""
+
+    mean_difference: float
+    p_value: float
+    ci_low: float
+    ci_high: float
+
+
+def paired_comparison(
+    a: Sequence[float], b: Sequence[float], *, seed: int = 0, resamples: int = 10_000
+) -> PairedComparison:
+    """Paired t-test and a percentile bootstrap 95% interval of the mean difference."""
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if x.shape != y.shape:
+        raise ValueError(f"paired samples differ in length: {len(x)} vs {len(y)}")
+    d = x - y
+    p = float(stats.ttest_rel(x, y).pvalue) if np.any(d != d[0]) else float(d[0] == 0)
+    rng = np.random.default_rng(seed)
+    boot = d[rng.integers(0, len(d), size=(resamples, len(d)))].mean(axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return PairedComparison(float(d.mean()), p, float(low), float(high))
+
+
+@dataclass(frozen=True)
+class ClusterQuality:
+    """How well a clustering recovers the declared true groups."""
+
+    ari: float
+    """Adjusted Rand index (1: identical partitions, about 0: chance)."""
+    nmi: float
+    """Normalised mutual information (0..1)."""
+    pearson: float
+    """The paper's Pearson correlation, generalised: r between each context's true-group
+    indicators and their means over its cluster (the correlation ratio; equals |phi| for
+    two clusters and two groups, 0 when every cluster has the population's group mix)."""
+
+
+def cluster_quality(labels: np.ndarray, groups: np.ndarray) -> ClusterQuality:
+    """ARI, NMI and the paper's Pearson correlation of cluster ``labels`` to true ``groups``."""
+    labels, groups = np.asarray(labels), np.asarray(groups)
+    onehot = (groups[:, None] == np.unique(groups)[None, :]).astype(np.float64)
+    cluster_means = np.zeros_like(onehot)
+    for label in np.unique(labels):
+        rows = labels == label
+        cluster_means[rows] = onehot[rows].mean(axis=0)
+    # The cluster means are the least-squares fit of the indicators on the clusters, so
+    # r = sqrt(between-cluster / total sum of squares).
+    total = float(np.sum((onehot - onehot.mean(axis=0)) ** 2))
+    between = float(np.sum((cluster_means - onehot.mean(axis=0)) ** 2))
+    pearson = float(np.sqrt(between / total)) if total > 0 else 0.0
+    return ClusterQuality(
+        ari=float(adjusted_rand_score(groups, labels)),
+        nmi=float(normalized_mutual_info_score(groups, labels)),
+        pearson=pearson,
+    )

@@ -1,0 +1,1 @@
+"""The composite policy of a finished run over HTTP (Ray Serve)."""
