@@ -30,6 +30,7 @@ reproduce: setup
 lint: setup
 	.venv/bin/ruff check service tests bench scripts
 	.venv/bin/ruff format --check service tests bench scripts
+	.venv/bin/mypy
 
 test: setup lint
 	$(PY) -m pytest -m "not slow" -q -p no:warnings

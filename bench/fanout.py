@@ -23,7 +23,7 @@ from ray import tune
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import parse_job
 from ctxtree.ray_session import LOCAL_CPUS, start_ray
-from ctxtree.tree.trial import level_trainable
+from ctxtree.tree.trial import plan_trial, trial_trainable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -35,10 +35,8 @@ TARGET = 0.85
 
 def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
     """Wall time of one Tuner training ``node_ids`` (each on all contexts)."""
-    plan = {
-        nid: {"context_ids": contexts.ids.tolist(), "parent_checkpoint": None} for nid in node_ids
-    }
-    trainable = level_trainable(job=job, contexts=contexts, plan=plan)
+    plans = [plan_trial(job, node_id=nid, members=contexts.ids.tolist()) for nid in node_ids]
+    trainable = trial_trainable(job=job, contexts=contexts, plans=plans)
     tuner = tune.Tuner(
         trainable,
         param_space={"node_id": tune.grid_search(node_ids)},

@@ -11,7 +11,7 @@ from scipy import stats
 from ctxtree.experiments.analysis import cell_rows, group_table, load_experiment, summary_table
 from ctxtree.experiments.report import md_table, verdicts
 from ctxtree.job import load_job
-from ctxtree.tree.store import TreeStore
+from ctxtree.run_dir import RunDir
 
 from conftest import JOBS
 
@@ -53,10 +53,10 @@ def _cell(seed: int, rng: np.random.Generator) -> dict[str, list[dict]]:
 @pytest.fixture
 def experiment(tmp_path):
     job = load_job(JOBS / "toy-comparison.yaml", overrides=["experiment.seeds=[0,1,2]"])
-    TreeStore(str(tmp_path)).write_job(job)
+    RunDir(tmp_path).bind(job, start=lambda: None)
     rng = np.random.default_rng(0)
     for seed in (0, 1, 2):
-        cell = TreeStore(str(tmp_path / "cells" / f"ppo-seed{seed}"))
+        cell = RunDir(tmp_path).cell(f"ppo-seed{seed}")
         for name, rows in _cell(seed, rng).items():
             cell.write_table(f"{name}.parquet", pa.Table.from_pylist(rows))
     return load_experiment(str(tmp_path))

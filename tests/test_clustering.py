@@ -100,7 +100,7 @@ def test_large_nodes_use_a_silhouette_sample():
 def test_direct_partition_follows_the_raw_scale_unless_standardised():
     from sklearn.metrics import adjusted_rand_score
 
-    from ctxtree.tree.clustering import direct_partition
+    from ctxtree.tree.clustering import ContextScaling, direct_partition
 
     rng = np.random.default_rng(0)
     # feature 0: two far groups (+-100); feature 1: two close but tight groups (+-1)
@@ -112,7 +112,9 @@ def test_direct_partition_follows_the_raw_scale_unless_standardised():
     )
     by_f0 = np.repeat([0, 1], 40)
     by_f1 = np.tile(np.repeat([0, 1], 20), 2)
-    raw = direct_partition(x, ClusteringConfig(k=2))
-    std = direct_partition(x, ClusteringConfig(k=2), standardize=True)
+    raw = direct_partition(x, ClusteringConfig(k=2), scaling=ContextScaling())
+    std = direct_partition(
+        x, ClusteringConfig(k=2), scaling=ContextScaling.fit(x, standardize=True)
+    )
     assert adjusted_rand_score(by_f0, raw.labels) == 1.0
     assert adjusted_rand_score(by_f1, std.labels) == 1.0

@@ -18,6 +18,7 @@ import yaml
 from sklearn.metrics import adjusted_rand_score
 
 from ctxtree.cli import main
+from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 from ctxtree.training.policy import load_module
 from ctxtree.tree.store import TreeStore
 
@@ -257,24 +258,44 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import parse_job
     from ctxtree.models.f0 import F0Module
-    from ctxtree.tree.trial import level_trainable
+    from ctxtree.tree.trial import plan_trial, trial_trainable
 
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 1000
     job = parse_job(data)
     contexts = sample_contexts(job.contexts)
-    plan = {
-        "base": {
-            "context_ids": contexts.ids.tolist(),
-            "parent_checkpoint": None,
-            "architecture": "f0",
-        }
-    }
+    plan = plan_trial(job, node_id="base", members=contexts.ids.tolist(), architecture="f0")
     tuner = tune.Tuner(
-        level_trainable(job=job, contexts=contexts, plan=plan),
+        trial_trainable(job=job, contexts=contexts, plans=[plan]),
         param_space={"node_id": tune.grid_search(["base"])},
         run_config=tune.RunConfig(storage_path=str(tmp_path), name="f0", verbose=0),
     )
     result = tuner.fit()[0]
     assert result.error is None and result.metrics["env_steps"] >= 1000
     assert isinstance(load_module(result.checkpoint.path), F0Module)
+
+
+def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_path):
+    data = yaml.safe_load(_toy_job(tmp_path, max_depth=0).read_text())
+    data["training"]["env_steps"] = 2000
+    job = tmp_path / "small.yaml"
+    job.write_text(yaml.safe_dump(data))
+    run_dir = tmp_path / "run"
+    # SIGKILL right after each of the start's writes, in the order they happen
+    for point in ("contexts.parquet", "nodes.parquet", "history.parquet", "job.json"):
+        proc = _ctxtree(
+            "run", str(job), "--run-dir", str(run_dir), extra_env={KILL_AFTER_WRITE_ENV: point}
+        )
+        proc.communicate(timeout=300)
+        assert proc.returncode == -signal.SIGKILL, point
+        assert (run_dir / point).exists()
+        bound = (run_dir / "job.json").exists()
+        assert bound == (point == "job.json"), f"bound after {point}"
+        if bound:  # the binding comes last: everything it promises is there
+            assert set(pd.read_parquet(run_dir / "nodes.parquet").status) == {"pending"}
+    done = _ctxtree("run", str(job), "--run-dir", str(run_dir))
+    out, err = done.communicate(timeout=600)
+    assert done.returncode == 0, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert list(nodes.index) == ["0"] and nodes.loc["0", "status"] == "done"
+    assert nodes.loc["0", "env_steps"] >= 2000

@@ -14,6 +14,7 @@ from matplotlib import image
 
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.baselines import load_baseline
+from ctxtree.run_dir import RunDir
 from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS
@@ -87,7 +88,7 @@ def test_training_contexts_reach_their_leaf_and_unseen_ones_their_rule(experimen
         a1.groupby("policy")["group"].agg(lambda g: g.value_counts().iloc[0] / len(g)).min() > 0.9
     )
     direct = load_baseline("direct", str(cell / "baselines"))
-    ctx = ContextSet.from_arrow(TreeStore(str(run_dir)).read_table("held_out.parquet"))
+    ctx = ContextSet.from_arrow(RunDir(run_dir).read_table("held_out.parquet"))
     train = TreeStore(str(run_dir)).read_contexts()
     centres = {k: train.subset(m).observed.mean(axis=0) for k, m in direct.clusters.items()}
     keys = list(centres)

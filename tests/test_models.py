@@ -57,16 +57,27 @@ def test_f1_value_is_the_inner_product_of_the_towers():
 
 
 def test_two_towers_are_independent_mlps():
+    # dummy-pendulum: state 3, context 2, so the context tower's first layer has a padded row
     module, env, _ = _setup("dummy-pendulum", "f1")
     state, context = module._inputs(_batch(env, n=16))
-    both_s, both_c = module.towers.both(state, context)
-    torch.testing.assert_close(both_s, module.phi_s(state))
-    torch.testing.assert_close(both_c, module.phi_c(context))
+    first = module.towers.weights[0]
+    assert first.shape[1] > module.ctx_dim, "this test needs a padded input row"
+    state = state.clone().requires_grad_(True)
     context = context.clone().requires_grad_(True)
-    module.phi_s(state).sum().backward()
-    assert context.grad is None  # phi_s never sees the context
-    grads = [w.grad[0, module.obs_dim :] for w in module.towers.weights[:1]]
-    assert all(float(g.abs().sum()) == 0.0 for g in grads)  # padded inputs get no gradient
+    phi_s, phi_c = module.towers.both(state, context)
+    torch.testing.assert_close(phi_s, module.phi_s(state.detach()))
+    torch.testing.assert_close(phi_c, module.phi_c(context.detach()))
+    phi_s.sum().backward(retain_graph=True)
+    assert float(context.grad.abs().sum()) == 0.0  # phi_s never sees the context
+    assert float(first.grad[1].abs().sum()) == 0.0  # nor the context tower's weights
+    state.grad = None
+    phi_c.sum().backward(retain_graph=True)
+    assert float(state.grad.abs().sum()) == 0.0  # phi_c never sees the state
+    first.grad = None
+    (phi_s * phi_c).sum().backward()  # the critic's value, as training computes it
+    padded = first.grad[1, module.ctx_dim :]
+    assert padded.numel() > 0 and float(padded.abs().sum()) == 0.0  # padded inputs: no gradient
+    assert float(first.grad[1, : module.ctx_dim].abs().sum()) > 0.0
 
 
 def test_context_standardisation_uses_the_node_statistics():

@@ -70,7 +70,7 @@ def test_act_uses_each_rows_leaf_policy(run_dir):
     contexts = TreeStore(str(run_dir)).read_contexts()
     obs = np.random.default_rng(0).uniform(size=(8, 3)).astype(np.float32)
     ctx = contexts.observed[[0, 1, 10, 11, 20, 21, 30, 31]]
-    result = policy.act(obs, ctx)
+    result = policy.act_with_leaves(obs, ctx)
     for i, leaf in enumerate(result.leaves):
         alone = policy.policy(leaf).act(obs[i : i + 1], ctx[i : i + 1])
         assert result.actions[i] == alone[0]
@@ -153,7 +153,7 @@ def test_http_endpoint_matches_the_python_api(run_dir):
             base + "/act", json.dumps({"obs": obs.tolist(), "context": ctx.tolist()}).encode()
         )
         assert status == 200
-        expected = policy.act(obs, ctx)
+        expected = policy.act_with_leaves(obs, ctx)
         assert answer["actions"] == expected.actions.tolist()
         assert answer["leaves"] == [str(x) for x in expected.leaves]
         for body, code in [

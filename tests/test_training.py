@@ -28,7 +28,7 @@ def trained(ray_local, tmp_path_factory):
     contexts = sample_contexts(job.contexts)
     algo = build_algorithm_config(job=job, contexts=contexts, architecture="f1").build_algo()
     rows: list[dict] = []
-    result = train_policy(algo, env_steps=BUDGET, progress=rows.append)
+    result = train_policy(algo, env_steps=BUDGET, progress=lambda row, final: rows.append(row))
     ckpt = tmp_path_factory.mktemp("ckpt")
     algo.save_to_path(ckpt)
     yield job, contexts, algo, result, rows, ckpt

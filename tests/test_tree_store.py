@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from ctxtree.config import ConfigError
 from ctxtree.job import load_job
+from ctxtree.run_dir import RunDir
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
 from conftest import JOBS
@@ -51,14 +53,26 @@ def test_uri_form_works(tmp_path):
 
 def test_a_run_dir_is_bound_to_its_job(tmp_path):
     job = load_job(JOBS / "demo-toy.yaml")
-    store = TreeStore(str(tmp_path / "run"))
-    assert store.check_job(job) is False
-    store.write_job(job)
-    assert store.check_job(job) is True
+    run = RunDir(tmp_path / "run")
+    assert run.check_job(job) is False
+    assert run.bind(job, start=lambda: None) is False
+    assert run.check_job(job) is True
+    assert run.bind(job, start=lambda: pytest.fail("a bound run is not started again"))
     other = job.model_copy(update={"name": "other"})
     with pytest.raises(ConfigError, match="config hash"):
-        store.check_job(other)
+        run.check_job(other)
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "file.txt").write_text("x")
     with pytest.raises(ConfigError, match=r"no job\.json"):
-        TreeStore(str(tmp_path / "junk")).check_job(job)
+        RunDir(tmp_path / "junk").check_job(job)
+    assert (tmp_path / "junk" / "file.txt").read_text() == "x"
+
+
+def test_what_an_interrupted_start_left_is_replaced_not_resumed(tmp_path):
+    job = load_job(JOBS / "demo-toy.yaml")
+    run = RunDir(tmp_path / "run")
+    run.write_table("contexts.parquet", pa.table({"x": [1]}))
+    (tmp_path / "run" / ".nodes.parquet.abc.tmp").write_bytes(b"half")
+    assert run.check_job(job) is False
+    assert run.bind(job, start=lambda: run.write_json("marker.json", {})) is False
+    assert sorted(run.entries()) == ["job.json", "marker.json"]

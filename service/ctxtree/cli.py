@@ -31,12 +31,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_contexts(args: argparse.Namespace) -> int:
-    from ctxtree.envs.contexts import sample_contexts, write_contexts
+    from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import load_job
+    from ctxtree.run_dir import write_parquet
 
     job = load_job(args.job)
     contexts = sample_contexts(job.contexts)
-    write_contexts(contexts, args.out, job_name=job.name)
+    write_parquet(args.out, contexts.to_arrow(metadata={"ctxtree.job": job.name}))
     print(f"wrote {len(contexts)} contexts of job {job.name} to {args.out}")
     return EXIT_OK
 

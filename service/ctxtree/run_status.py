@@ -11,15 +11,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import pyarrow.fs as pafs
 
-from ctxtree.tree.store import TreeStore
+from ctxtree.run_dir import JOB_FILE, RunDir
+from ctxtree.tree.store import NodeStatus, TreeStore
 
 
 @dataclass(frozen=True)
-class NodeStatus:
+class NodeReport:
     """One node's state for ``ctxtree status``."""
 
     node_id: str
@@ -32,14 +32,13 @@ class NodeStatus:
 
 def _live_reports(store: TreeStore, depth: int) -> dict[str, dict]:
     """node id -> latest trial report of the level-``depth`` Tuner (empty if none yet)."""
-    base = f"{store.tune_storage()}/level-{depth}"
-    fs, root = pafs.FileSystem.from_uri(base if "://" in base else Path(base).as_uri())
-    selector = pafs.FileSelector(root, recursive=True, allow_not_found=True)
+    level = store.run.child(f"tune/level-{depth}")
+    selector = pafs.FileSelector(level.root, recursive=True, allow_not_found=True)
     reports: dict[str, dict] = {}
-    for info in fs.get_file_info(selector):
+    for info in level.fs.get_file_info(selector):
         if not info.path.endswith("/result.json"):
             continue
-        with fs.open_input_stream(info.path) as src:
+        with level.fs.open_input_stream(info.path) as src:
             lines = [ln for ln in src.read().decode().splitlines() if ln.strip()]
         rows = [json.loads(ln) for ln in lines]
         if rows:
@@ -48,11 +47,11 @@ def _live_reports(store: TreeStore, depth: int) -> dict[str, dict]:
     return reports
 
 
-def run_status(run_dir: str) -> list[NodeStatus]:
+def run_status(run_dir: str) -> list[NodeReport]:
     """Every stored node with its status: done, failed, running (trial reporting) or pending."""
     store = TreeStore(run_dir)
     state = store.read_tree()
-    best = {}
+    best: dict[str, float] = {}
     for row in state.history:
         value = row["return_mean"]
         if value is not None and math.isfinite(value):
@@ -61,10 +60,10 @@ def run_status(run_dir: str) -> list[NodeStatus]:
     live = {k: v for d in depths for k, v in _live_reports(store, d).items()}
     out = []
     for node in sorted(state.nodes.values(), key=lambda n: (n.depth, n.node_id)):
-        if node.status == "pending" and node.node_id in live:
+        if node.status == NodeStatus.PENDING and node.node_id in live:
             r = live[node.node_id]
             out.append(
-                NodeStatus(
+                NodeReport(
                     node.node_id,
                     "running",
                     node.n_contexts,
@@ -76,9 +75,9 @@ def run_status(run_dir: str) -> list[NodeStatus]:
             continue
         detail = node.error or node.split_reason or ""
         out.append(
-            NodeStatus(
+            NodeReport(
                 node.node_id,
-                node.status,
+                str(node.status),
                 node.n_contexts,
                 node.env_steps,
                 best.get(node.node_id),
@@ -88,25 +87,23 @@ def run_status(run_dir: str) -> list[NodeStatus]:
     return out
 
 
-def experiment_status(run_dir: str) -> list[NodeStatus]:
+def experiment_status(run_dir: str) -> list[NodeReport]:
     """Every cell's tree and baseline nodes (``<cell>/<part>/<node>``) and its evaluation."""
-    from ctxtree.config import JobConfig
     from ctxtree.experiments.runner import cells_of
 
-    store = TreeStore(run_dir)
-    job = JobConfig.model_validate(store.read_json("job.json")["job"])
+    run = RunDir(run_dir)
     out = []
-    for cell in cells_of(job):
-        base = f"{store.uri.rstrip('/')}/cells/{cell.name}"
+    for cell in cells_of(run.read_job()):
+        base = run.cell(cell.name)
         for part in ("algo1", "baselines"):
-            if TreeStore(f"{base}/{part}").exists("nodes.parquet"):
+            if TreeStore(base.child(part)).has_tree():
                 out += [
-                    NodeStatus(**{**asdict(r), "node_id": f"{cell.name}/{part}/{r.node_id}"})
-                    for r in run_status(f"{base}/{part}")
+                    NodeReport(**{**asdict(r), "node_id": f"{cell.name}/{part}/{r.node_id}"})
+                    for r in run_status(base.child(part).uri)
                 ]
-        done = TreeStore(base).exists("methods.parquet")
+        done = run.cell_done(cell.name)
         out.append(
-            NodeStatus(f"{cell.name}/evaluation", "done" if done else "pending", 0, 0, None, "")
+            NodeReport(f"{cell.name}/evaluation", "done" if done else "pending", 0, 0, None, "")
         )
     return out
 
@@ -114,7 +111,7 @@ def experiment_status(run_dir: str) -> list[NodeStatus]:
 def render_status(run_dir: str, *, as_json: bool = False) -> str:
     """The status table (or JSON lines) for a run directory (a tree or an experiment)."""
     store = TreeStore(run_dir)
-    tree = store.exists("nodes.parquet") or not store.exists("job.json")
+    tree = store.has_tree() or not store.run.exists(JOB_FILE)
     rows = run_status(run_dir) if tree else experiment_status(run_dir)
     if as_json:
         return "\n".join(json.dumps(asdict(r)) for r in rows)

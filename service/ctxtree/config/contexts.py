@@ -39,9 +39,10 @@ class RangeSpec(StrictSection):
         for name in sorted(extra):
             if getattr(self, name) is not None:
                 raise ValueError(f"field {name!r} is not used by dist {self.dist!r}")
-        if self.dist == "normal" and self.std < 0:
+        if self.dist == "normal" and self.std is not None and self.std < 0:
             raise ValueError(f"std must be >= 0, got {self.std}")
-        if self.dist == "uniform" and not self.high > self.low:
+        high, low = self.high, self.low
+        if self.dist == "uniform" and high is not None and low is not None and not high > low:
             raise ValueError(f"uniform needs high > low, got low={self.low}, high={self.high}")
         if self.ids[0] > self.ids[1]:
             raise ValueError(f"ids {list(self.ids)}: first must be <= last")

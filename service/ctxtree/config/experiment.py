@@ -3,7 +3,7 @@ it is evaluated (the paper's protocol and the paired one)."""
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 from pydantic import Field, field_validator
 
@@ -11,7 +11,8 @@ from ctxtree.config.base import StrictSection
 from ctxtree.config.training import Algorithm
 
 Method = Literal["algo1", "base", "direct", "oracle", "base_fair"]
-METHODS: tuple[str, ...] = ("algo1", "base", "direct", "oracle", "base_fair")
+METHODS: tuple[str, ...] = get_args(Method)
+"""Every method, in the order tables list them."""
 
 
 def _unique(values: list, what: str) -> list:

@@ -9,7 +9,7 @@ carries ``context_id`` (the id in the job's context table, also for subsets of i
 from __future__ import annotations
 
 import abc
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -28,7 +28,7 @@ class ContextualEnv(gym.Env, abc.ABC):
     pins the next episode to context ``k`` (used by evaluation).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium's own class attribute)
 
     def __init__(self, *, contexts: ContextSet, max_episode_steps: int | None = None) -> None:
         if len(contexts) == 0:

@@ -67,7 +67,9 @@ class CarlContextualEnv(ContextualEnv):
 
     def _reset_base(self, row: int, seed: int | None) -> np.ndarray:
         if self.carl.context_id != row:
-            self.carl.context_id = row  # CARL applies the context to the simulator
+            # CARL applies the context to the simulator (its setter is untyped: mypy sees a
+            # read-only property).
+            self.carl.context_id = row  # type: ignore[misc]
         obs, _ = self.carl.reset(seed=seed)
         return obs[OBS]
 

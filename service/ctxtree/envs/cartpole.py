@@ -7,6 +7,10 @@ mass would never reach the dynamics' total mass and pole-mass-length terms.
 
 from __future__ import annotations
 
+from typing import cast
+
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
 from ctxtree.envs.carl_family import CARLCartPole, CarlContextualEnv
 
 
@@ -15,7 +19,7 @@ class _ConsistentCARLCartPole(CARLCartPole):
 
     def _update_context(self) -> None:
         super()._update_context()
-        sim = self.env.unwrapped
+        sim = cast(CartPoleEnv, self.env.unwrapped)
         sim.total_mass = sim.masspole + sim.masscart
         sim.polemass_length = sim.masspole * sim.length
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pyarrow as pa
@@ -116,26 +116,18 @@ class ContextSet:
         )
 
 
-def write_contexts(contexts: ContextSet, path: str | Path, *, job_name: str = "") -> None:
-    """Write the context table to a Parquet file (write to a temp name, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(contexts.to_arrow(metadata={"ctxtree.job": job_name}), tmp)
-    tmp.replace(path)
-
-
 def read_contexts(path: str | Path) -> ContextSet:
-    """Read a context table written by :func:`write_contexts`."""
+    """Read a context table (``ctxtree contexts --out``, a run's ``contexts.parquet``)."""
     return ContextSet.from_arrow(pq.read_table(path))
 
 
 def _draw(spec: RangeSpec, rng: np.random.Generator, size: int) -> np.ndarray:
     """Draw ``size`` values from one range's distribution."""
+    # RangeSpec's validator guarantees the fields its distribution needs are set.
     if spec.dist == "normal":
-        return rng.normal(spec.mean, spec.std, size)
+        return rng.normal(cast(float, spec.mean), cast(float, spec.std), size)
     if spec.dist == "uniform":
-        return rng.uniform(spec.low, spec.high, size)
+        return rng.uniform(cast(float, spec.low), cast(float, spec.high), size)
     return np.full(size, spec.value, dtype=np.float64)
 
 

@@ -10,12 +10,12 @@ degrees of freedom); with one seed there is no interval and the report says so.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ctxtree.config.experiment import METHODS
 from ctxtree.experiments.statistics import (
     Estimate,
     cluster_quality,
@@ -24,10 +24,9 @@ from ctxtree.experiments.statistics import (
     paired_comparison,
     welch_from_estimates,
 )
-from ctxtree.tree.store import TreeStore
+from ctxtree.run_dir import JOB_FILE, RunDir
 
 REFERENCE = "algo1"
-ORDER = ("algo1", "base", "direct", "oracle", "base_fair")
 LABELS = {
     "algo1": "pi_algo1",
     "base": "pi_base",
@@ -55,26 +54,24 @@ def load_experiment(run_dir: str) -> ExperimentData:
     Raises:
         FileNotFoundError: no job.json, or no finished cell yet.
     """
-    store = TreeStore(run_dir)
-    if not store.exists("job.json"):
-        raise FileNotFoundError(f"{run_dir}: no job.json (not a ctxtree run directory)")
-    job = store.read_json("job.json")["job"]
-    root = Path(store.root) / "cells"
-    cells = sorted(p.name for p in root.glob("*") if (p / "methods.parquet").exists())
+    run = RunDir(run_dir)
+    if not run.exists(JOB_FILE):
+        raise FileNotFoundError(f"{run_dir}: no {JOB_FILE} (not a ctxtree run directory)")
+    job = run.read_json(JOB_FILE)["job"]
+    cells = [c for c in run.cell_names() if run.cell_done(c)]
     if not cells:
         raise FileNotFoundError(f"{run_dir}: no finished experiment cell yet")
-    frames = {t: [] for t in ("episodes", "clusters", "methods")}
+    frames: dict[str, list[pd.DataFrame]] = {t: [] for t in ("episodes", "clusters", "methods")}
     for cell in cells:
-        cs = TreeStore(str(root / cell))
+        cs = run.cell(cell)
         for t in frames:
             frames[t].append(cs.read_table(f"{t}.parquet").to_pandas())
-    return ExperimentData(
-        run_dir, job, *(pd.concat(frames[t], ignore_index=True) for t in frames), cells
-    )
+    tables = {t: pd.concat(parts, ignore_index=True) for t, parts in frames.items()}
+    return ExperimentData(run_dir=run_dir, job=job, cells=cells, **tables)
 
 
 def _ordered(methods) -> list[str]:
-    return [m for m in ORDER if m in set(methods)]
+    return [m for m in METHODS if m in set(methods)]
 
 
 def _across_seeds(values: list[float]) -> tuple[float, float, float]:
@@ -107,6 +104,8 @@ def cell_rows(data: ExperimentData, split: str = "train") -> pd.DataFrame:
         ref_paper = _paper_of(paper, cl, REFERENCE)
         for method in _ordered(ep["method"].unique()):
             r = _paired_returns(paired, method)
+            if r is None:
+                continue
             est, pe = mean_se(r), _paper_of(paper, cl, method)
             row = {"algorithm": algo, "seed": int(seed), "method": method}
             row |= {"value": est.value, "se": est.se, "paper_value": pe[0].value}
@@ -184,7 +183,7 @@ def group_table(data: ExperimentData, split: str = "train") -> pd.DataFrame:
     per_seed = ep.groupby(["algorithm", "method", key, "seed"])["return"].mean().reset_index()
     table = per_seed.groupby(["algorithm", "method", key])["return"].mean().unstack(key)
     table = table.reset_index()
-    rank = {m: i for i, m in enumerate(ORDER)}
+    rank = {m: i for i, m in enumerate(METHODS)}
     return table.sort_values(
         ["algorithm", "method"],
         key=lambda c: c.map(rank) if c.name == "method" else c,

@@ -20,12 +20,13 @@ import numpy as np
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.training.policy import GreedyPolicy
-from ctxtree.tree.clustering import direct_partition
+from ctxtree.training.policy import GreedyPolicy, act_routed
+from ctxtree.tree.clustering import ContextScaling, direct_partition
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import log, train_level
-from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
-from ctxtree.tree.trial import node_budget
+from ctxtree.tree.routing import ByGroup, NearestCentroid, Router, Single, UnseenRule
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.trial import plan_trial
 
 BASELINES = ("base_fair", "base", "direct", "oracle")  # base_fair first: the longest trial
 
@@ -42,13 +43,18 @@ def _node(node_id: str, job: JobConfig, members: np.ndarray, **extra) -> NodeRec
     )
 
 
-def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
+def direct_scaling(job: JobConfig, contexts: ContextSet) -> ContextScaling:
+    """The space pi_direct-cluster clusters and routes in (``experiment.standardize_direct``)."""
     standardize = job.experiment is not None and job.experiment.standardize_direct
+    return ContextScaling.fit(contexts.observed, standardize=standardize)
+
+
+def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
     part = direct_partition(
         contexts.observed,
         job.clustering,
         min_size=job.tree.min_cluster_size,
-        standardize=standardize,
+        scaling=direct_scaling(job, contexts),
     )
     if part is None:  # no admissible partition: direct clustering keeps one cluster
         return [_node("direct.0", job, contexts.ids, split_reason="no admissible partition")]
@@ -89,38 +95,30 @@ def train_baselines(
 ) -> TreeState:
     """Train (or resume) the baseline policies of one cell; ``fair_steps`` is base_fair's."""
     store = TreeStore(run_dir)
-    resumed = store.check_job(job)
-    if resumed:
-        state = store.read_tree()
-    else:
-        nodes = baseline_nodes(job=job, contexts=contexts, methods=methods)
-        state = TreeState(nodes={n.node_id: n for n in nodes})
-        store.write_job(job)
-        store.write_contexts(contexts, job.name)
-        store.write_tree(state)
+    nodes = baseline_nodes(job=job, contexts=contexts, methods=methods)
+    state, _ = store.start_or_resume(job, contexts, TreeState(nodes={n.node_id: n for n in nodes}))
     pending = state.pending()
     architecture = job.experiment.baseline_architecture if job.experiment else "f0"
     if pending:
-        plan = {
-            n.node_id: {
-                "context_ids": n.members,
-                "parent_checkpoint": None,
-                "architecture": architecture,
-                "env_steps": fair_steps
-                if n.node_id == "base_fair"
-                else node_budget(job, n.n_contexts),
-            }
+        plans = [
+            plan_trial(
+                job,
+                node_id=n.node_id,
+                members=n.members,
+                architecture=architecture,
+                env_steps=fair_steps if n.node_id == "base_fair" else None,
+            )
             for n in pending
-        }
+        ]
         log(f"baselines: {', '.join(n.node_id for n in pending)}")
-        train_level(job, store, contexts, pending, state, plan=plan)
+        train_level(job, store, contexts, pending, state, plans=plans)
         store.write_tree(state)
     return state
 
 
-@dataclass
+@dataclass(frozen=True)
 class MethodPolicy:
-    """One method's policies behind one router: which policy acts for which context.
+    """One method's policies behind one router (a :class:`~ctxtree.training.policy.Policy`).
 
     ``clusters`` maps each policy key to the training contexts it owns (the paper's G_k);
     ``env_steps`` and ``wall_s`` sum over every policy the method trained (the tree's inner
@@ -132,15 +130,20 @@ class MethodPolicy:
     checkpoints: dict[str, str]
     env_steps: int
     wall_s: float
-    _router: object
+    router: Router
 
     def route(self, contexts: ContextSet) -> np.ndarray:
         """The policy key of each context (training contexts by membership, else the rule)."""
-        return self._router(contexts)
+        return self.router.route_set(contexts)
 
     def policy(self, key: str) -> GreedyPolicy:
         """The greedy policy behind ``key``."""
         return GreedyPolicy.load(self.checkpoints[key])
+
+    def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray:
+        """Greedy actions, each row from the policy its context routes to."""
+        keys = self.router.route(context)
+        return act_routed(self.policy, np.asarray(obs), np.asarray(context), keys)
 
 
 def load_algo1(run_dir: str) -> MethodPolicy:
@@ -153,7 +156,7 @@ def load_algo1(run_dir: str) -> MethodPolicy:
         checkpoints={n.node_id: n.checkpoint for n in leaves},
         env_steps=sum(n.env_steps for n in composite.nodes.values()),
         wall_s=sum(n.wall_s for n in composite.nodes.values()),
-        _router=lambda c: composite.route(c.observed),
+        router=composite.router,
     )
 
 
@@ -162,51 +165,35 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
     store = TreeStore(run_dir)
     state = store.read_tree()
     nodes = [n for k, n in state.nodes.items() if k == method or k.startswith(f"{method}.")]
-    bad = [n.node_id for n in nodes if n.status != "done"]
+    bad = [n.node_id for n in nodes if n.status != NodeStatus.DONE]
     if not nodes or bad:
         raise ValueError(f"{run_dir}: {method} is not trained (nodes not done: {bad})")
-    job = JobConfig.model_validate(store.read_json("job.json")["job"])
-    router = _router(method, nodes, store.read_contexts(), job)
+    train = store.read_contexts()
     return MethodPolicy(
         name=method,
         clusters={n.node_id: np.asarray(n.members) for n in nodes},
         checkpoints={n.node_id: n.checkpoint for n in nodes},
         env_steps=sum(n.env_steps for n in nodes),
         wall_s=sum(n.wall_s for n in nodes),
-        _router=router,
+        router=Router.of_members(
+            contexts=train,
+            owner={int(c): n.node_id for n in nodes for c in n.members},
+            unseen=_unseen_rule(method, nodes, train, store.run.read_job()),
+        ),
     )
 
 
-def _router(method: str, nodes: list[NodeRecord], train: ContextSet, job: JobConfig):
-    """Training contexts go to the policy that owns them; unseen ones by the method's rule."""
-    owner = {int(c): n.node_id for n in nodes for c in n.members}
-    known = {train.observed[i].tobytes(): owner[int(c)] for i, c in enumerate(train.ids)}
+def _unseen_rule(
+    method: str, nodes: list[NodeRecord], train: ContextSet, job: JobConfig
+) -> UnseenRule:
+    """Where a baseline sends contexts it was not trained on."""
     if method == "oracle":
         group_of = dict(zip(train.ids.tolist(), train.groups.tolist(), strict=True))
-        by_group = {group_of[n.members[0]]: n.node_id for n in nodes}
-
-        def unseen(c: ContextSet) -> np.ndarray:
-            return np.array([by_group[g] for g in c.groups], dtype=object)
-    elif method == "direct" and nodes[0].centroid is not None:
-        x = train.observed.astype(np.float64)
-        standardize = job.experiment is not None and job.experiment.standardize_direct
-        mean = x.mean(axis=0) if standardize else 0.0
-        std = np.maximum(x.std(axis=0), 1e-12) if standardize else 1.0
-        centres = np.array([n.centroid for n in nodes], dtype=np.float64)
-
-        def unseen(c: ContextSet) -> np.ndarray:
-            z = (c.observed.astype(np.float64) - mean) / std
-            nearest = ((z[:, None, :] - centres[None]) ** 2).sum(-1).argmin(axis=1)
-            return np.array([nodes[j].node_id for j in nearest], dtype=object)
-    else:
-
-        def unseen(c: ContextSet) -> np.ndarray:
-            return np.full(len(c), nodes[0].node_id, dtype=object)
-
-    def route(c: ContextSet) -> np.ndarray:
-        out = unseen(c)
-        for i, vec in enumerate(c.observed):
-            out[i] = known.get(vec.tobytes(), out[i])
-        return out
-
-    return route
+        return ByGroup({group_of[n.members[0]]: n.node_id for n in nodes})
+    if method == "direct" and nodes[0].centroid is not None:
+        return NearestCentroid(
+            keys=[n.node_id for n in nodes],
+            centroids=np.array([n.centroid for n in nodes], dtype=np.float64),
+            space=direct_scaling(job, train),
+        )
+    return Single(nodes[0].node_id)

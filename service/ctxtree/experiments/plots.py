@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.tree.store import TreeState
+from ctxtree.tree.store import NodeStatus, TreeState
 
 MARKERS = "os^Dv<>P*X"
 DPI = 110
@@ -106,7 +106,9 @@ def tree_drawing(state: TreeState, path: Path) -> Path:
         text = f"node {node.node_id}\n{node.n_contexts} contexts\nreturn {ret}"
         if node.split:
             text += f"\nsplit K={node.k}"
-        colour = {"done": "#dbeafe", "failed": "#fecaca"}.get(node.status, "#f3f4f6")
+        colour = {NodeStatus.DONE: "#dbeafe", NodeStatus.FAILED: "#fecaca"}.get(
+            node.status, "#f3f4f6"
+        )
         ax.text(
             *pos[node.node_id],
             text,

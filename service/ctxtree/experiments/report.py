@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -25,7 +26,17 @@ from ctxtree.experiments.analysis import (
     load_experiment,
     summary_table,
 )
+from ctxtree.run_dir import JOB_FILE
 from ctxtree.tree.store import TreeStore
+
+
+class Section(NamedTuple):
+    """One section of the report: a title, Markdown body and the images under it."""
+
+    title: str
+    body: str
+    images: list[str]
+
 
 COLUMNS = {
     "method": "method",
@@ -117,15 +128,25 @@ def headline(run_dir: str) -> str:
     return "\n".join(lines)
 
 
+def _report_dir(store: TreeStore, out: str | None) -> Path:
+    """``--out``, else ``<run_dir>/report`` for a run on local disk."""
+    if out is not None:
+        return Path(out)
+    local = store.run.local_path()
+    if local is None:
+        raise FileNotFoundError(f"{store.uri}: not on local disk; give the report a --out")
+    return local / "report"
+
+
 def write_report(run_dir: str, *, out: str | None = None) -> Path:
     """Write the report of a run directory; returns the path of its index.html."""
     store = TreeStore(run_dir)
-    if not store.exists("job.json"):
-        raise FileNotFoundError(f"{run_dir}: no job.json (not a ctxtree run directory)")
-    report = Path(out) if out else Path(store.root) / "report"
+    if not store.run.exists(JOB_FILE):
+        raise FileNotFoundError(f"{run_dir}: no {JOB_FILE} (not a ctxtree run directory)")
+    report = _report_dir(store, out)
     report.mkdir(parents=True, exist_ok=True)
-    job = store.read_json("job.json")["job"]
-    if store.exists("nodes.parquet"):  # a tree (also a cell's algo1 dir)
+    job = store.run.read_json(JOB_FILE)["job"]
+    if store.has_tree():  # a tree (also a cell's algo1 dir)
         sections = _tree_sections(store, report, title="Algorithm 1")
     else:
         sections = _experiment_sections(load_experiment(run_dir), store, report)
@@ -138,8 +159,8 @@ def write_report(run_dir: str, *, out: str | None = None) -> Path:
     return index
 
 
-def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -> list:
-    sections = []
+def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -> list[Section]:
+    sections: list[Section] = []
     splits = sorted(data.episodes["split"].unique(), key=lambda s: s != "train")
     for split in splits:
         summary = summary_table(data, split)
@@ -148,7 +169,7 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
             body = md_table(display_table(s)) + "\n\n" + "\n".join(f"- {v}" for v in verdicts(s))
             if int(s["seeds"].max()) == 1:
                 body += "\n\n**Single training seed**: no interval over seeds; claims hold for it."
-            sections.append((f"{algo}, {split.replace('_', '-')} contexts", body, []))
+            sections.append(Section(f"{algo}, {split.replace('_', '-')} contexts", body, []))
     cell_rows(data).to_csv(report / "cells_train.csv", index=False)
     groups = group_table(data)
     groups.to_csv(report / "groups_train.csv", index=False)
@@ -156,7 +177,7 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
         g = g.drop(columns="algorithm")
         g["method"] = g["method"].map(LABELS)
         png = plots.group_bars(g, report / f"groups_{algo}.png", title=f"{algo}: return by group")
-        sections.append((f"{algo}: return per true group (paired)", md_table(g), [png.name]))
+        sections.append(Section(f"{algo}: return per true group (paired)", md_table(g), [png.name]))
     contexts = store.read_contexts()
     for cell in data.cells:
         sections += _cell_sections(data, store, contexts, report, cell)
@@ -165,7 +186,7 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
 
 def _cell_sections(
     data: ExperimentData, store: TreeStore, contexts: ContextSet, report: Path, cell: str
-) -> list:
+) -> list[Section]:
     cl = data.clusters
     cl = cl[(cl["split"] == "train") & (cl["algorithm"] + "-seed" + cl["seed"].astype(str) == cell)]
     order = {int(c): i for i, c in enumerate(contexts.ids)}
@@ -177,20 +198,20 @@ def _cell_sections(
             keys[[order[int(c)] for c in part["context_id"]]] = part["policy"].to_numpy()
             panels[f"{LABELS[method]} ({part['policy'].nunique()} clusters)"] = keys
     images = [plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name]
-    cell_dir = f"{store.uri.rstrip('/')}/cells/{cell}"
+    cell_dir = store.run.cell(cell)
     histories = {}
     for name in ("algo1", "baselines"):
-        sub = TreeStore(f"{cell_dir}/{name}")
+        sub = cell_dir.child(name)
         if sub.exists("history.parquet"):
             histories[name] = sub.read_table("history.parquet").to_pandas()
     images.append(plots.training_curves(histories, report / f"curves_{cell}.png").name)
-    algo1 = TreeStore(f"{cell_dir}/algo1")
-    if algo1.exists("nodes.parquet"):
+    algo1 = TreeStore(cell_dir.child("algo1"))
+    if algo1.has_tree():
         images.append(plots.tree_drawing(algo1.read_tree(), report / f"tree_{cell}.png").name)
-    return [(f"cell {cell}: clusters, training curves, tree", "", images)]
+    return [Section(f"cell {cell}: clusters, training curves, tree", "", images)]
 
 
-def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list:
+def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Section]:
     from ctxtree.tree.view import render_tree
 
     state = store.read_tree()
@@ -202,10 +223,10 @@ def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list:
         plots.training_curves({title: pd.DataFrame(state.history)}, report / "curves.png").name,
         plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
     ]
-    return [(title, "```\n" + render_tree(store.uri) + "\n```", images)]
+    return [Section(title, "```\n" + render_tree(store.uri) + "\n```", images)]
 
 
-def _html(name: str, sections: list) -> str:
+def _html(name: str, sections: list[Section]) -> str:
     """One page: each section's table (as preformatted Markdown) and its images."""
     parts = [
         "<!doctype html><meta charset='utf-8'>",

@@ -28,12 +28,11 @@ from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.experiments.baselines import train_baselines
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
 from ctxtree.ray_session import start_ray
+from ctxtree.run_dir import CELL_TABLES, RunDir
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.rollout import paired_episode_set
 from ctxtree.tree.driver import log, run_job
-from ctxtree.tree.store import TreeStore
-
-TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
+from ctxtree.tree.store import NodeStatus, TreeStore
 
 
 @dataclass(frozen=True)
@@ -102,29 +101,33 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
     cells = cells_of(job)
     for cell in cells:
         check_algorithm_config(cell_job(job, cell), contexts)
-    store = TreeStore(run_dir)
-    if not store.check_job(job):
-        store.write_job(job)
-        store.write_contexts(contexts, job.name)
     splits = {"train": contexts}
     if job.experiment.held_out:
         splits["held_out"] = held_out_contexts(job)
-        store.write_table("held_out.parquet", splits["held_out"].to_arrow())
+    run = RunDir(run_dir)
+    store = TreeStore(run)
+
+    def start() -> None:
+        store.write_contexts(contexts, job.name)
+        if "held_out" in splits:
+            run.write_table("held_out.parquet", splits["held_out"].to_arrow())
+
+    run.bind(job, start=start)
     start_ray(address)
     failed = []
     for i, cell in enumerate(cells):
         log(f"cell {i + 1}/{len(cells)}: {cell.name}")
-        if not _run_cell(job, cell, splits, f"{store.uri.rstrip('/')}/cells/{cell.name}"):
+        if not _run_cell(job, cell, splits, run.cell(cell.name)):
             failed.append(cell.name)
-    return ExperimentOutcome(store.uri, [c.name for c in cells], failed)
+    return ExperimentOutcome(run.uri, [c.name for c in cells], failed)
 
 
-def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], cell_dir: str) -> bool:
+def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: RunDir) -> bool:
     """Train and evaluate one cell; False when a policy failed to train."""
-    out = TreeStore(cell_dir)
-    if all(out.exists(t) for t in TABLES):
+    if all(out.exists(t) for t in CELL_TABLES):
         log(f"{cell.name}: done before, skipped")
         return True
+    cell_dir = out.uri
     cj, methods = cell_job(job, cell), methods_of(job)
     dirs, fair_steps = {}, 0
     if "algo1" in methods:
@@ -141,7 +144,7 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], cell_di
             methods=baselines,
             fair_steps=fair_steps,
         )
-        if any(n.status != "done" for n in state.nodes.values()):
+        if any(n.status != NodeStatus.DONE for n in state.nodes.values()):
             return False
         dirs |= {m: f"{cell_dir}/baselines" for m in baselines}
     results = _evaluate(job, dirs, splits)
@@ -178,7 +181,7 @@ def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet
     return ray.get([task.remote(r) for r in requests])
 
 
-def _write_cell(out: TreeStore, cell: Cell, results: list[EvalResult]) -> None:
+def _write_cell(out: RunDir, cell: Cell, results: list[EvalResult]) -> None:
     tag = {"algorithm": cell.algorithm, "seed": cell.seed}
     episodes = [{**tag, "method": r.method, **row} for r in results for row in r.episodes]
     clusters = [{**tag, "method": r.method, **row} for r in results for row in r.clusters]

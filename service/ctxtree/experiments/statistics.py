@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats
 from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
@@ -26,7 +27,7 @@ class Estimate:
     se: float
 
 
-def mean_se(returns: Sequence[float]) -> Estimate:
+def mean_se(returns: ArrayLike) -> Estimate:
     """Mean and standard error (ddof=1) of episode returns."""
     x = np.asarray(returns, dtype=np.float64)
     return Estimate(float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))))
@@ -66,7 +67,7 @@ class PairedComparison:
 
 
 def paired_comparison(
-    a: Sequence[float], b: Sequence[float], *, seed: int = 0, resamples: int = 10_000
+    a: ArrayLike, b: ArrayLike, *, seed: int = 0, resamples: int = 10_000
 ) -> PairedComparison:
     """Paired t-test and a percentile bootstrap 95% interval of the mean difference."""
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)

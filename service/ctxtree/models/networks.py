@@ -39,6 +39,9 @@ class Standardize(nn.Module):
     the module's inputs (and hence its embeddings). Constant features get std 1.
     """
 
+    mean: torch.Tensor
+    std: torch.Tensor
+
     def __init__(self, mean: list[float], std: list[float]) -> None:
         super().__init__()
         std_arr = np.asarray(std, dtype=np.float32)

@@ -123,7 +123,7 @@ def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
                 )
             except PayloadError as err:
                 return JSONResponse({"error": err.message}, err.status)
-            result = self.policy.act(obs, context)
+            result = self.policy.act_with_leaves(obs, context)
             return JSONResponse(
                 {"actions": result.actions.tolist(), "leaves": [str(x) for x in result.leaves]}
             )

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from ray.rllib.algorithms.algorithm import Algorithm
@@ -233,7 +232,10 @@ class TrainResult:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
-ProgressFn = Callable[[dict[str, float]], None]
+class ProgressFn(Protocol):
+    """Called after every training iteration; ``final`` marks the last one."""
+
+    def __call__(self, row: dict[str, float], *, final: bool) -> None: ...
 
 
 def env_steps_of(result: dict[str, Any]) -> int:
@@ -262,7 +264,8 @@ def train_policy(
     stop_return: float | None = None,
 ) -> TrainResult:
     """Call ``algo.train()`` until ``env_steps`` have been sampled (or, when ``stop_return``
-    is given, the smoothed return reaches it). Counts continue across a restored checkpoint.
+    is given, the smoothed return reaches it). Counts continue across a restored checkpoint,
+    while iteration numbers restart at 1 (they count this process's iterations).
 
     Raises:
         NoSamplesError: when ``max_idle_iterations`` iterations in a row sample no env steps,
@@ -272,7 +275,8 @@ def train_policy(
     start = time.perf_counter()
     history: list[dict[str, float]] = []
     steps = trained = idle = 0
-    while steps < env_steps:
+    final = False
+    while not final:
         result = algo.train()
         new_steps, new_trained = env_steps_of(result), trained_steps_of(result)
         idle = idle + 1 if (new_steps <= steps or new_trained <= trained) else 0
@@ -290,10 +294,10 @@ def train_policy(
             "wall_s": time.perf_counter() - start,
         }
         history.append(row)
+        reached = stop_return is not None and row["return_mean"] >= stop_return
+        final = steps >= env_steps or reached
         if progress is not None:
-            progress(row)
-        if stop_return is not None and row["return_mean"] >= stop_return:
-            break
+            progress(row, final=final)
     return TrainResult(
         env_steps=steps,
         iterations=len(history),

@@ -7,7 +7,9 @@ unsquashing from [-1, 1] to the action space (``normalize_actions=True``, RLlib'
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -22,9 +24,10 @@ from ctxtree.training.rollout import Episode, run_episodes
 MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
 
 
-def module_path(algorithm_checkpoint: str | Path) -> Path:
-    """Where an Algorithm checkpoint keeps its (single) RLModule."""
-    return Path(algorithm_checkpoint) / MODULE_SUBPATH
+class Policy(Protocol):
+    """What every ctxtree policy offers: greedy actions for a batch of states and contexts."""
+
+    def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray: ...
 
 
 def load_module(path: str | Path) -> RLModule:
@@ -64,6 +67,20 @@ class GreedyPolicy:
         if isinstance(self.action_space, gym.spaces.Box):
             actions = np.stack([unsquash_action(a, self.action_space) for a in actions])
         return actions
+
+
+def act_routed(
+    policy_of: Callable[[str], Policy], obs: np.ndarray, context: np.ndarray, keys: np.ndarray
+) -> np.ndarray:
+    """Actions of a batch whose row i is played by ``policy_of(keys[i])``, one call per key."""
+    actions: np.ndarray | None = None
+    for key in dict.fromkeys(keys.tolist()):
+        rows = keys == key
+        part = policy_of(key).act(obs[rows], context[rows])
+        if actions is None:
+            actions = np.zeros((len(obs), *part.shape[1:]), dtype=part.dtype)
+        actions[rows] = part
+    return actions if actions is not None else np.zeros(0)
 
 
 def greedy_returns(

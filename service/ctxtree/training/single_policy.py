@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.envs import env_config, make_env
-from ctxtree.envs.contexts import sample_contexts, write_contexts
+from ctxtree.envs.contexts import sample_contexts
 from ctxtree.ray_session import start_ray
+from ctxtree.run_dir import write_parquet
 from ctxtree.training.policy import GreedyPolicy, greedy_returns
 
 
@@ -74,7 +74,7 @@ class TrainSummary:
         return "\n".join(f"{k:<16} {v}" for k, v in rows)
 
 
-def _progress(row: dict[str, float]) -> None:
+def _progress(row: dict[str, float], *, final: bool) -> None:
     ret = row["return_mean"]
     shown = f"{ret:9.2f}" if math.isfinite(ret) else "        -"
     print(
@@ -124,18 +124,16 @@ def train_single_policy(request: TrainRequest) -> TrainSummary:
         algo.save_to_path(ckpt.resolve())
         if architecture == "f1":
             emb = learner_embeddings(algo, contexts.observed)
-            pq.write_table(
-                pa.table(
-                    {
-                        "context_id": pa.array(contexts.ids),
-                        "embedding": pa.array(list(emb), pa.list_(pa.float32())),
-                    }
-                ),
-                out / "embeddings.parquet",
+            table = pa.table(
+                {
+                    "context_id": pa.array(contexts.ids),
+                    "embedding": pa.array(list(emb), pa.list_(pa.float32())),
+                }
             )
+            write_parquet(out / "embeddings.parquet", table)
     finally:
         algo.stop()
-    write_contexts(contexts, out / "contexts.parquet", job_name=job.name)
+    write_parquet(out / "contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job.name}))
     with (out / "history.csv").open("w") as fh:
         fh.write("iteration,env_steps,return_mean,wall_s\n")
         for row in result.history:

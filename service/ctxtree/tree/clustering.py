@@ -104,15 +104,35 @@ def partition(embeddings: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 
     return _kmeans(x, cfg, min_size) if cfg.method == "kmeans" else _dbscan(x, cfg, min_size)
 
 
-def direct_partition(
-    contexts: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1, standardize: bool = False
-) -> Partition | None:
-    """pi_direct-cluster's clustering: the same K choice, on the raw context vectors.
+@dataclass(frozen=True)
+class ContextScaling:
+    """The space pi_direct-cluster clusters raw contexts in: as they are, or standardised.
 
-    The paper clusters the raw contexts (``standardize=False``); standardising each feature
-    first is offered as an option.
+    Fitted once on the training contexts; the clustering and the routing of unseen contexts
+    both go through it, so they cannot disagree.
     """
-    x = np.asarray(contexts, dtype=np.float64)
-    if standardize:
-        x = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
-    return partition(x, cfg, min_size=min_size)
+
+    mean: np.ndarray | float = 0.0
+    std: np.ndarray | float = 1.0
+
+    @classmethod
+    def fit(cls, contexts: np.ndarray, *, standardize: bool) -> ContextScaling:
+        """Per-feature standardisation of ``contexts`` (N x d), or the identity."""
+        if not standardize:
+            return cls()
+        x = np.asarray(contexts, dtype=np.float64)
+        return cls(mean=x.mean(axis=0), std=np.maximum(x.std(axis=0), 1e-12))
+
+    def __call__(self, contexts: np.ndarray) -> np.ndarray:
+        return (np.asarray(contexts, dtype=np.float64) - self.mean) / self.std
+
+
+def direct_partition(
+    contexts: np.ndarray, cfg: ClusteringConfig, *, min_size: int = 1, scaling: ContextScaling
+) -> Partition | None:
+    """pi_direct-cluster's clustering: the same K choice, on the (scaled) raw context vectors.
+
+    The paper clusters the raw contexts (the identity scaling); standardising each feature
+    first is offered as an option. Centroids are in the scaled space.
+    """
+    return partition(scaling(contexts), cfg, min_size=min_size)

@@ -5,7 +5,8 @@ Example::
     from ctxtree.tree.composite import CompositePolicy
 
     policy = CompositePolicy.load("runs/demo-toy")
-    actions, leaves = policy.act(obs_batch, context_batch)   # numpy in, numpy out, no Ray
+    actions = policy.act(obs_batch, context_batch)            # numpy in, numpy out, no Ray
+    result = policy.act_with_leaves(obs_batch, context_batch)  # .actions, .leaves
 
 Routing follows the paper for training contexts (each goes to the leaf whose cluster holds
 it, matched on its observed context vector) and, for a context never seen in training,
@@ -19,10 +20,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from ray.rllib.core.rl_module.rl_module import RLModule
 
-from ctxtree.config import JobConfig
-from ctxtree.training.policy import GreedyPolicy, load_module
-from ctxtree.tree.store import NodeRecord, TreeStore
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.training.policy import GreedyPolicy, act_routed, load_module
+from ctxtree.tree.routing import Router
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
 
 
 @dataclass(frozen=True)
@@ -34,29 +37,33 @@ class ActResult:
 
 
 class CompositePolicy:
-    """Leaf policies of a cluster tree behind one batched, greedy ``act``."""
+    """Leaf policies of a cluster tree behind one batched, greedy ``act`` (a :class:`Policy`)."""
 
     def __init__(
         self,
         *,
         nodes: dict[str, NodeRecord],
-        known: dict[bytes, str],
+        contexts: ContextSet,
         metric: str,
         obs_shape: tuple[int, ...],
-        context_dim: int,
     ) -> None:
         self.nodes = nodes
-        self.known = known
         self.metric = metric
         self.obs_shape = obs_shape
-        self.context_dim = context_dim
+        self.context_dim = contexts.observed.shape[1]
         self.children = {
             nid: sorted((n for n in nodes.values() if n.parent_id == nid), key=lambda n: n.node_id)
             for nid in nodes
         }
         self.root = next(n.node_id for n in nodes.values() if n.parent_id is None)
+        leaves = [n for n in nodes.values() if not self.children[n.node_id]]
+        self.router = Router.of_members(
+            contexts=contexts,
+            owner={c: leaf.node_id for leaf in leaves for c in leaf.members},
+            unseen=self._descend,
+        )
         self._policies: dict[str, GreedyPolicy] = {}
-        self._modules: dict[str, object] = {}
+        self._modules: dict[str, RLModule] = {}
 
     @classmethod
     def load(cls, run_dir: str | Path) -> CompositePolicy:
@@ -67,25 +74,15 @@ class CompositePolicy:
         """
         store = TreeStore(str(run_dir))
         state = store.read_tree()
-        bad = [n.node_id for n in state.nodes.values() if n.status != "done"]
+        bad = [n.node_id for n in state.nodes.values() if n.status != NodeStatus.DONE]
         if not state.nodes or bad:
             raise ValueError(f"{run_dir}: the tree is not finished (nodes not done: {bad})")
-        job = JobConfig.model_validate(store.read_json("job.json")["job"])
-        contexts = store.read_contexts()
-        row_of = {int(c): i for i, c in enumerate(contexts.ids)}
-        known = {
-            contexts.observed[row_of[c]].tobytes(): leaf.node_id
-            for leaf in state.leaves()
-            for c in leaf.members
-        }
         first = load_module(state.nodes[next(iter(state.nodes))].checkpoint)
-        obs_shape = tuple(first.observation_space["obs"].shape)
         return cls(
             nodes=state.nodes,
-            known=known,
-            metric=job.clustering.metric,
-            obs_shape=obs_shape,
-            context_dim=contexts.observed.shape[1],
+            contexts=store.read_contexts(),
+            metric=store.run.read_job().clustering.metric,
+            obs_shape=tuple(first.observation_space["obs"].shape),
         )
 
     def policy(self, node_id: str) -> GreedyPolicy:
@@ -94,14 +91,15 @@ class CompositePolicy:
             self._policies[node_id] = GreedyPolicy.load(self.nodes[node_id].checkpoint)
         return self._policies[node_id]
 
-    def _module(self, node_id: str):
+    def _module(self, node_id: str) -> RLModule:
         if node_id not in self._modules:
             self._modules[node_id] = load_module(self.nodes[node_id].checkpoint)
         return self._modules[node_id]
 
-    def _descend(self, contexts: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
-        """Route ``contexts[rows]`` down the tree, one batched embedding per visited node."""
-        frontier = [(self.root, rows)]
+    def _descend(self, contexts: np.ndarray, groups: np.ndarray | None) -> np.ndarray:
+        """Leaves of unseen contexts: down the tree, one batched embedding per visited node."""
+        out = np.empty(len(contexts), dtype=object)
+        frontier = [(self.root, np.arange(len(contexts)))]
         while frontier:
             node, idx = frontier.pop()
             kids = self.children[node]
@@ -114,34 +112,21 @@ class CompositePolicy:
             frontier += [
                 (k.node_id, idx[choice == j]) for j, k in enumerate(kids) if np.any(choice == j)
             ]
+        return out
 
     def route(self, contexts: np.ndarray) -> np.ndarray:
         """Leaf id for each context vector (training contexts by membership, else descent)."""
-        contexts = np.asarray(contexts, dtype=np.float32).reshape(-1, self.context_dim)
-        out = np.empty(len(contexts), dtype=object)
-        unknown = []
-        for i, c in enumerate(contexts):
-            leaf = self.known.get(c.tobytes())
-            if leaf is None:
-                unknown.append(i)
-            else:
-                out[i] = leaf
-        if unknown:
-            self._descend(contexts, np.array(unknown), out)
-        return out
+        return self.router.route(contexts)
 
-    def act(self, obs: np.ndarray, context: np.ndarray) -> ActResult:
+    def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray:
         """Greedy actions for a batch of states and contexts, each from its leaf's policy."""
+        return self.act_with_leaves(obs, context).actions
+
+    def act_with_leaves(self, obs: np.ndarray, context: np.ndarray) -> ActResult:
+        """Greedy actions and the leaf each row was routed to."""
         obs = np.asarray(obs, dtype=np.float32).reshape(-1, *self.obs_shape)
         context = np.asarray(context, dtype=np.float32).reshape(-1, self.context_dim)
         if len(obs) != len(context):
             raise ValueError(f"{len(obs)} observations but {len(context)} contexts")
         leaves = self.route(context)
-        actions: np.ndarray | None = None
-        for leaf in dict.fromkeys(leaves.tolist()):
-            rows = leaves == leaf
-            part = self.policy(leaf).act(obs[rows], context[rows])
-            if actions is None:
-                actions = np.zeros((len(obs), *part.shape[1:]), dtype=part.dtype)
-            actions[rows] = part
-        return ActResult(actions=actions if actions is not None else np.zeros(0), leaves=leaves)
+        return ActResult(actions=act_routed(self.policy, obs, context, leaves), leaves=leaves)

@@ -27,8 +27,8 @@ from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_module
 from ctxtree.tree.split_rule import SplitDecision, decide_split
-from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
-from ctxtree.tree.trial import level_trainable, node_budget
+from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.trial import TrialPlan, plan_trial, trial_trainable
 
 ROOT_ID = "0"
 
@@ -83,12 +83,7 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
     contexts = sample_contexts(job.contexts)
     check_algorithm_config(job, contexts)
     store = TreeStore(run_dir)
-    resumed = store.check_job(job)
-    state = store.read_tree() if resumed else _new_tree(job, contexts)
-    if not resumed:
-        store.write_job(job)
-        store.write_contexts(contexts, job.name)
-        store.write_tree(state)
+    state, resumed = store.start_or_resume(job, contexts, _new_tree(job, contexts))
     log(
         f"{'resuming' if resumed else 'starting'} {job.name} in {store.uri}: "
         f"{len(state.nodes)} nodes stored"
@@ -99,7 +94,7 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
         level = [n for n in pending if n.depth == depth]
         train_level(job, store, contexts, level, state)  # train (one Tuner, in parallel)
         for node in level:
-            if node.status == "done":
+            if node.status == NodeStatus.DONE:
                 expand(job, contexts, node, state)  # embed, cluster, decide, fan out
         store.write_tree(state)  # store after every level
     return _outcome(store, state)
@@ -124,20 +119,20 @@ def train_level(
     level: list[NodeRecord],
     state: TreeState,
     *,
-    plan: dict[str, dict[str, Any]] | None = None,
+    plans: list[TrialPlan] | None = None,
 ) -> None:
     """Train every node of one level as trials of one Tuner; record what each spent.
 
     Args:
-        plan: node id -> trial plan (see :func:`ctxtree.tree.trial.train_node`); None
-            plans Algorithm 1's nodes (F1, per-node budget, parent init as configured).
+        plans: one per node of ``level``; None plans Algorithm 1's nodes (F1, the tree's
+            budget rule, parent init as configured).
     """
     log(
         f"level {level[0].depth}: training {len(level)} node(s) "
         + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in level)
     )
-    plan = plan or {n.node_id: _trial_plan(job, n, state) for n in level}
-    tuner = _tuner(job, store, contexts, level, plan)
+    plans = plans or [_trial_plan(job, n, state) for n in level]
+    tuner = _tuner(job, store, contexts, level, plans)
     results = tuner.fit()
     by_node = {r.config["node_id"]: r for r in results}
     for node in level:
@@ -184,12 +179,12 @@ def _tuner(
     store: TreeStore,
     contexts: ContextSet,
     level: list[NodeRecord],
-    plan: dict[str, dict[str, Any]],
+    plans: list[TrialPlan],
 ) -> tune.Tuner:
     """The level's Tuner; restored when an earlier run of this level was interrupted."""
-    storage = store.tune_storage()
+    storage = store.run.tune_storage()
     name = f"level-{level[0].depth}"
-    trainable = level_trainable(job=job, contexts=contexts, plan=plan)
+    trainable = trial_trainable(job=job, contexts=contexts, plans=plans)
     experiment = f"{storage}/{name}"
     if tune.Tuner.can_restore(experiment):
         log(f"restoring interrupted level {level[0].depth} from {experiment}")
@@ -210,26 +205,22 @@ def _tuner(
     )
 
 
-def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> dict[str, Any]:
-    """What the trial of ``node`` trains on, and where it starts from."""
+def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
+    """What the trial of an Algorithm 1 node trains on, and where it starts from."""
     parent = state.nodes.get(node.parent_id) if node.parent_id else None
     init = parent.checkpoint if (parent and job.tree.init == "parent") else None
-    return {
-        "context_ids": node.members,
-        "parent_checkpoint": init,
-        "env_steps": node_budget(job, node.n_contexts),
-    }
+    return plan_trial(job, node_id=node.node_id, members=node.members, parent_checkpoint=init)
 
 
 def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:
     """Copy a trial's outcome into its node (done with checkpoint, or failed with error)."""
     if result is None or result.error is not None or result.checkpoint is None:
-        node.status = "failed"
+        node.status = NodeStatus.FAILED
         node.error = repr(result.error) if result is not None else "trial did not run"
         log(f"node {node.node_id} failed: {node.error}")
         return
     m = result.metrics
-    node.status = "done"
+    node.status = NodeStatus.DONE
     node.checkpoint = result.checkpoint.path
     node.env_steps = int(m.get("env_steps", 0))
     node.final_return = float(m.get("return_mean", float("nan")))
@@ -237,6 +228,8 @@ def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:
     node.wall_s = node.trial_end - node.trial_start
     node.ray_node_id = m.get("ray_node_id")
     df = result.metrics_dataframe
+    # A resumed trial reports its whole curve again (Tune keeps the restored trial's
+    # results), so the node's stored curve is replaced, not appended to.
     state.history = [h for h in state.history if h["node_id"] != node.node_id]
     if df is not None:
         state.history += [
@@ -261,7 +254,7 @@ def _record_decision(node: NodeRecord, decision: SplitDecision) -> None:
 
 
 def _outcome(store: TreeStore, state: TreeState) -> RunOutcome:
-    failed = [n.node_id for n in state.nodes.values() if n.status == "failed"]
+    failed = [n.node_id for n in state.nodes.values() if n.status == NodeStatus.FAILED]
     outcome = RunOutcome(
         run_dir=store.uri,
         nodes=len(state.nodes),

@@ -1,6 +1,6 @@
-"""The cluster tree in Parquet: schema, atomic writes on any pyarrow filesystem, reading a run.
+"""The cluster tree in Parquet: node records, their schema, and the tree's files in a run dir.
 
-A run directory (local path or any URI pyarrow understands) holds:
+A tree's run directory (:class:`ctxtree.run_dir.RunDir`) holds:
 
 - ``job.json``         the validated job, its config hash and the schema version;
 - ``contexts.parquet`` the context table (see ctxtree.envs.contexts);
@@ -10,27 +10,29 @@ A run directory (local path or any URI pyarrow understands) holds:
   members from that node's own critic, and the child each member went to (null: no split);
 - ``history.parquet``  (node_id, iteration, env_steps, return_mean, wall_s): training curves.
 
-Every file is written to a temporary name and then moved over the old one, so readers never
-see a half-written file. Every Parquet file carries ``ctxtree.schema_version`` metadata.
+Each file is written atomically by the run directory; ``job.json`` is written last.
 """
 
 from __future__ import annotations
 
-import json
-import uuid
 from dataclasses import dataclass, field, fields
-from typing import Any
+from enum import StrEnum
+from typing import Any, NamedTuple
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.fs as pafs
-import pyarrow.parquet as pq
 
-from ctxtree.config import ConfigError, JobConfig
+from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.run_dir import RunDir
 
-SCHEMA_VERSION = "1"
-NODE_STATUSES = ("pending", "done", "failed")
+
+class NodeStatus(StrEnum):
+    """Where a node stands: waiting for its trial, trained, or its trial failed."""
+
+    PENDING = "pending"
+    DONE = "done"
+    FAILED = "failed"
 
 
 @dataclass
@@ -41,7 +43,7 @@ class NodeRecord:
     parent_id: str | None
     depth: int
     algorithm: str
-    status: str = "pending"
+    status: NodeStatus = NodeStatus.PENDING
     n_contexts: int = 0
     env_steps: int = 0
     wall_s: float = 0.0
@@ -133,119 +135,52 @@ class TreeState:
         return [n for n in self.nodes.values() if not self.children(n.node_id)]
 
     def pending(self) -> list[NodeRecord]:
-        return [n for n in self.nodes.values() if n.status == "pending"]
+        return [n for n in self.nodes.values() if n.status == NodeStatus.PENDING]
+
+
+class OpenedTree(NamedTuple):
+    """A run's tree as a start found it: resumed from the store, or new."""
+
+    state: TreeState
+    resumed: bool
 
 
 class TreeStore:
-    """Reads and writes one run directory (local path or pyarrow filesystem URI)."""
+    """The cluster tree of one run directory: its contexts, nodes, members, embeddings, curves."""
 
-    def __init__(self, run_dir: str) -> None:
-        self.uri = str(run_dir)
-        self.fs, self.root = pafs.FileSystem.from_uri(self._as_uri(self.uri))
+    def __init__(self, run_dir: str | RunDir) -> None:
+        self.run = run_dir if isinstance(run_dir, RunDir) else RunDir(run_dir)
+        self.uri = self.run.uri
 
-    @staticmethod
-    def _as_uri(path: str) -> str:
-        if "://" in path:
-            return path
-        from pathlib import Path
+    def start_or_resume(self, job: JobConfig, contexts: ContextSet, first: TreeState) -> OpenedTree:
+        """The stored tree of a run of ``job``, or ``first`` stored as a new run's tree.
 
-        return Path(path).resolve().as_uri()
-
-    def tune_storage(self) -> str:
-        """Where the levels' Tune experiments live: ``<run_dir>/tune``."""
-        if "://" in self.uri:
-            return f"{self.uri.rstrip('/')}/tune"
-        return self.path("tune")
-
-    def path(self, name: str) -> str:
-        return f"{self.root.rstrip('/')}/{name}"
-
-    def exists(self, name: str) -> bool:
-        return self.fs.get_file_info(self.path(name)).type != pafs.FileType.NotFound
-
-    # -- atomic writes --------------------------------------------------------------------
-    def _atomic(self, name: str, write) -> None:
-        self.fs.create_dir(self.root, recursive=True)
-        tmp = self.path(f".{name}.{uuid.uuid4().hex}.tmp")
-        write(tmp)
-        self.fs.move(tmp, self.path(name))
-
-    def write_table(self, name: str, table: pa.Table) -> None:
-        meta = dict(table.schema.metadata or {})
-        meta.update(
-            {
-                b"ctxtree.schema_version": SCHEMA_VERSION.encode(),
-                b"ctxtree.table": name.removesuffix(".parquet").encode(),
-            }
-        )
-        table = table.replace_schema_metadata(meta)
-        self._atomic(name, lambda p: pq.write_table(table, p, filesystem=self.fs))
-
-    def write_json(self, name: str, data: dict[str, Any]) -> None:
-        blob = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
-
-        def write(p: str) -> None:
-            with self.fs.open_output_stream(p) as out:
-                out.write(blob)
-
-        self._atomic(name, write)
-
-    def read_json(self, name: str) -> dict[str, Any]:
-        with self.fs.open_input_stream(self.path(name)) as src:
-            return json.loads(src.read().decode())
-
-    def read_table(self, name: str) -> pa.Table:
-        return pq.read_table(self.path(name), filesystem=self.fs)
-
-    # -- the run --------------------------------------------------------------------------
-    def check_job(self, job: JobConfig) -> bool:
-        """Bind the directory to ``job``; True when it already holds a run of it.
-
-        Raises:
-            ConfigError: the directory holds a run of a different job or config.
+        The job binding is written after the contexts and the tree (:meth:`RunDir.bind`).
         """
-        if not self.exists("job.json"):
-            if self.fs.get_file_info(pafs.FileSelector(self.root, allow_not_found=True)):
-                raise ConfigError(
-                    "--run-dir",
-                    self.uri,
-                    "exists, is not empty and holds no ctxtree run (no job.json)",
-                )
-            return False
-        stored = self.read_json("job.json")
-        if stored.get("config_hash") != job.config_hash():
-            raise ConfigError(
-                "--run-dir",
-                self.uri,
-                f"holds a run of job {stored.get('job', {}).get('name')!r} with config hash "
-                f"{stored.get('config_hash')}, not {job.config_hash()} (this job); use a new "
-                "run directory or the same config",
-            )
-        return True
 
-    def write_job(self, job: JobConfig) -> None:
-        self.write_json(
-            "job.json",
-            {
-                "schema_version": SCHEMA_VERSION,
-                "config_hash": job.config_hash(),
-                "job": job.model_dump(mode="json", by_alias=True),
-            },
-        )
+        def start() -> None:
+            self.write_contexts(contexts, job.name)
+            self.write_tree(first)
+
+        resumed = self.run.bind(job, start=start)
+        return OpenedTree(self.read_tree() if resumed else first, resumed)
 
     def write_contexts(self, contexts: ContextSet, job_name: str) -> None:
-        self.write_table("contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job_name}))
+        self.run.write_table(
+            "contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job_name})
+        )
 
     def read_contexts(self) -> ContextSet:
-        return ContextSet.from_arrow(self.read_table("contexts.parquet"))
+        return ContextSet.from_arrow(self.run.read_table("contexts.parquet"))
 
     def write_tree(self, state: TreeState) -> None:
         """Write nodes, members, embeddings and history (each atomically)."""
         nodes = list(state.nodes.values())
         columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
         rows = {c: [getattr(n, c) for n in nodes] for c in columns}
-        self.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
-        self.write_table(
+        rows["status"] = [str(s) for s in rows["status"]]
+        self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
+        self.run.write_table(
             "members.parquet",
             pa.table(
                 {
@@ -255,23 +190,27 @@ class TreeStore:
                 schema=MEMBERS_SCHEMA,
             ),
         )
-        self.write_table("embeddings.parquet", _embeddings_table(state.embeddings))
-        self.write_table(
+        self.run.write_table("embeddings.parquet", _embeddings_table(state.embeddings))
+        self.run.write_table(
             "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
         )
 
+    def has_tree(self) -> bool:
+        return self.run.exists("nodes.parquet")
+
     def read_tree(self) -> TreeState:
         """The stored tree (empty when nothing is stored yet)."""
-        if not self.exists("nodes.parquet"):
+        if not self.has_tree():
             return TreeState()
         state = TreeState()
-        for row in self.read_table("nodes.parquet").to_pylist():
+        for row in self.run.read_table("nodes.parquet").to_pylist():
+            row["status"] = NodeStatus(row["status"])
             state.nodes[row["node_id"]] = NodeRecord(**row)
-        members = self.read_table("members.parquet").to_pydict()
+        members = self.run.read_table("members.parquet").to_pydict()
         for node_id, cid in zip(members["node_id"], members["context_id"], strict=True):
             state.nodes[node_id].members.append(int(cid))
-        state.embeddings = _embeddings_from_table(self.read_table("embeddings.parquet"))
-        state.history = self.read_table("history.parquet").to_pylist()
+        state.embeddings = _embeddings_from_table(self.run.read_table("embeddings.parquet"))
+        state.history = self.run.read_table("history.parquet").to_pylist()
         return state
 
 

@@ -1,10 +1,12 @@
-"""The Tune trainable of one tree node: an RLlib algorithm with the F1 critic on its contexts.
+"""The Tune trial of one policy: what it trains (:class:`TrialPlan`) and the trainable itself.
 
-One call trains one node: it builds the job's algorithm on the node's members, optionally
-starts from the parent's weights (``init: parent``; the context statistics stay the child's
-own), resumes from Tune's last checkpoint after an interruption, and reports every
-iteration (env steps, return, start/now times, node ip) with a checkpoint every few
-iterations and at the end.
+Every policy ctxtree compares is one trial: Algorithm 1's nodes and every baseline policy.
+A :class:`TrialPlan` says what the trial trains on, where it starts from, its budget (decided
+by :func:`node_budget`, the one place that knows the budget rules), its critic architecture
+and its early stop. :func:`train_node` builds the job's algorithm on the planned contexts,
+optionally starts from the parent's weights (``init: parent``; the context statistics stay
+the child's own), resumes from Tune's last checkpoint after an interruption, and reports
+every iteration with a checkpoint every few iterations and at the end.
 """
 
 from __future__ import annotations
@@ -12,10 +14,13 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from typing import Any
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import ray
 from ray import tune
+from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.tune import Checkpoint
 
@@ -30,8 +35,62 @@ FAULT_ENV = "CTXTREE_FAULT_NODES"
 # Buffers that describe the child's own data and must not come from the parent.
 OWN_BUFFERS = ("context_norm.", "state_moment")
 
+Architecture = Literal["f0", "f1"]
 
-def _init_from_parent(algo: Any, parent_checkpoint: str) -> None:
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """What one trial trains: its contexts, starting point, budget, critic and early stop."""
+
+    node_id: str
+    context_ids: tuple[int, ...]
+    env_steps: int
+    """Budget in env steps (training stops at the first iteration reaching it)."""
+    architecture: Architecture = "f1"
+    """f1 for Algorithm 1's nodes; the baselines' critic is the experiment's choice."""
+    parent_checkpoint: str | None = None
+    """Start from these weights (``tree.init: parent``); None starts from scratch."""
+    stop_return: float | None = None
+    """Stop early once the smoothed training return reaches this."""
+
+
+def node_budget(job: JobConfig, n_contexts: int | None = None) -> int:
+    """Env steps of a policy on ``n_contexts`` contexts (None: all of them).
+
+    The tree's per-node budget (else ``training.env_steps``), scaled by the share of
+    contexts under ``tree.budget: proportional``.
+    """
+    full = job.tree.env_steps or job.training.env_steps
+    if job.tree.budget == "equal" or n_contexts is None:
+        return full
+    return max(1, round(full * n_contexts / job.contexts.n))
+
+
+def plan_trial(
+    job: JobConfig,
+    *,
+    node_id: str,
+    members: list[int],
+    architecture: Architecture = "f1",
+    parent_checkpoint: str | None = None,
+    env_steps: int | None = None,
+) -> TrialPlan:
+    """The plan of one policy of ``job`` on ``members``.
+
+    Args:
+        env_steps: a budget that overrides the tree's rule (the fair-budget base's).
+    """
+    return TrialPlan(
+        node_id=node_id,
+        context_ids=tuple(int(c) for c in members),
+        env_steps=env_steps if env_steps is not None else node_budget(job, len(members)),
+        architecture=architecture,
+        parent_checkpoint=parent_checkpoint,
+        stop_return=job.tree.stop_return,
+    )
+
+
+def _init_from_parent(algo: Algorithm, parent_checkpoint: str) -> None:
     """Copy the parent's network weights into the learner, keep the child's statistics."""
     parent = load_module(parent_checkpoint).state_dict()
     weights = {k: v for k, v in parent.items() if not k.startswith(OWN_BUFFERS)}
@@ -45,9 +104,9 @@ def _init_from_parent(algo: Any, parent_checkpoint: str) -> None:
     )
 
 
-def _report(algo: Any, row: dict[str, float], extra: dict[str, Any], *, final: bool) -> None:
-    metrics = {**row, **extra, "now": time.time(), "final": final}
-    if final or int(row["iteration"]) % CHECKPOINT_EVERY == 0:
+def _report(algo: Algorithm, metrics: dict[str, Any], *, final: bool) -> None:
+    metrics = {**metrics, "now": time.time(), "final": final}
+    if final or int(metrics["iteration"]) % CHECKPOINT_EVERY == 0:
         with tempfile.TemporaryDirectory() as tmp:
             algo.save_to_path(tmp)
             tune.report(metrics, checkpoint=Checkpoint.from_directory(tmp))
@@ -58,83 +117,55 @@ def _report(algo: Any, row: dict[str, float], extra: dict[str, Any], *, final: b
 def train_node(
     config: dict[str, Any],
     *,
-    job_data: dict[str, Any],
-    contexts_payload: dict[str, Any],
-    plan: dict[str, dict[str, Any]],
+    job: JobConfig,
+    contexts: ContextSet,
+    plans: Mapping[str, TrialPlan],
 ) -> None:
     """Tune function trainable for the node ``config["node_id"]``.
 
     Args:
-        job_data: the validated job (JSON form).
-        contexts_payload: the whole context set (ContextSet.to_payload()).
-        plan: node id -> {"context_ids", "parent_checkpoint", optional "architecture"
-            (default "f1") and "env_steps" (default: the tree's per-node budget)} for the
-            nodes of this Tuner.
+        job: the validated job.
+        contexts: the whole context set; the trial trains on its plan's subset.
+        plans: node id -> plan, for the nodes of this Tuner.
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    if config["node_id"] in os.environ.get(FAULT_ENV, "").split(","):
-        raise RuntimeError(f"fault injected into node {config['node_id']} ({FAULT_ENV})")
-    job = JobConfig.model_validate(job_data)
-    node = plan[config["node_id"]]
-    contexts = ContextSet.from_payload(contexts_payload).subset(node["context_ids"])
+    plan = plans[config["node_id"]]
+    if plan.node_id in os.environ.get(FAULT_ENV, "").split(","):
+        raise RuntimeError(f"fault injected into node {plan.node_id} ({FAULT_ENV})")
     extra = {
-        "node_id": config["node_id"],
+        "node_id": plan.node_id,
         "trial_start": time.time(),
         "ray_node_id": ray.get_runtime_context().get_node_id(),
         "pid": os.getpid(),
     }
-    architecture = node.get("architecture", "f1")  # Algorithm 1's nodes; baselines use f0
-    algo = build_algorithm_config(job=job, contexts=contexts, architecture=architecture)
-    algo = algo.build_algo()
+    algo = build_algorithm_config(
+        job=job, contexts=contexts.subset(list(plan.context_ids)), architecture=plan.architecture
+    ).build_algo()
     try:
         checkpoint = tune.get_checkpoint()
         if checkpoint is not None:
             algo.restore_from_path(checkpoint.path)
-        elif node.get("parent_checkpoint"):
-            _init_from_parent(algo, node["parent_checkpoint"])
-        budget = node.get("env_steps") or node_budget(job)
-        last: dict[str, float] = {}
+        elif plan.parent_checkpoint:
+            _init_from_parent(algo, plan.parent_checkpoint)
 
-        def progress(row: dict[str, float]) -> None:
-            last.update(row)
-            done = row["env_steps"] >= budget or _reached(job, row)
-            if not done:
-                _report(algo, row, extra, final=False)
+        def progress(row: dict[str, float], *, final: bool) -> None:
+            if not final:
+                _report(algo, {**row, **extra}, final=False)
 
         result = train_policy(
-            algo, env_steps=budget, progress=progress, stop_return=job.tree.stop_return
+            algo, env_steps=plan.env_steps, progress=progress, stop_return=plan.stop_return
         )
-        final = {**last, "return_mean": result.return_mean}
-        _report(algo, final, extra, final=True)
+        final = {**result.history[-1], "return_mean": result.return_mean, **extra}
+        _report(algo, final, final=True)
     finally:
         algo.stop()
 
 
-def node_budget(job: JobConfig, n_contexts: int | None = None) -> int:
-    """Env steps of a policy on ``n_contexts`` contexts (None: all of them).
-
-    The tree's per-node budget (else training.env_steps), scaled by the share of contexts
-    under ``tree.budget: proportional``.
-    """
-    full = job.tree.env_steps or job.training.env_steps
-    if job.tree.budget == "equal" or n_contexts is None:
-        return full
-    return max(1, round(full * n_contexts / job.contexts.n))
-
-
-def _reached(job: JobConfig, row: dict[str, float]) -> bool:
-    stop = job.tree.stop_return
-    return stop is not None and row["return_mean"] >= stop
-
-
-def level_trainable(*, job: JobConfig, contexts: ContextSet, plan: dict[str, dict[str, Any]]):
-    """:func:`train_node` bound to a level's job, contexts and plan, at 1 CPU per trial."""
+def trial_trainable(*, job: JobConfig, contexts: ContextSet, plans: list[TrialPlan]):
+    """:func:`train_node` bound to one Tuner's job, contexts and plans, at 1 CPU per trial."""
     return tune.with_resources(
         tune.with_parameters(
-            train_node,
-            job_data=job.model_dump(mode="json", by_alias=True),
-            contexts_payload=contexts.to_payload(),
-            plan=plan,
+            train_node, job=job, contexts=contexts, plans={p.node_id: p for p in plans}
         ),
         {"cpu": 1},
     )

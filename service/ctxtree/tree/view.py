@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 
-from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
 
 
 def _line(node: NodeRecord) -> str:
     ret = node.final_return
     ret_s = f"{ret:9.2f}" if ret is not None and math.isfinite(ret) else "        -"
-    if node.status != "done":
+    if node.status != NodeStatus.DONE:
         what = node.status + (f": {node.error}" if node.error else "")
     elif node.split:
         what = f"split K={node.k}: {node.split_reason}"

@@ -1,0 +1,208 @@
+"""A run directory on any pyarrow filesystem: atomic files, the job it is bound to, its cells.
+
+Every ctxtree command that stores something stores it in a run directory (a local path or a
+URI pyarrow understands: ``file://``, ``s3://``, ``gs://`` ...). Files are written to a
+temporary name and then moved over the old one, so readers never see a half-written file;
+Parquet files carry ``ctxtree.schema_version`` metadata.
+
+A run directory is bound to one job by ``job.json``, which is written *last* when a run
+starts (:meth:`RunDir.bind`): a directory without it holds no resumable run, only what an
+interrupted start left (which the next start replaces) or something that is not ctxtree's
+(which is refused).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.fs as pafs
+import pyarrow.parquet as pq
+
+from ctxtree.config import ConfigError, JobConfig
+
+SCHEMA_VERSION = "1"
+JOB_FILE = "job.json"
+CELLS = "cells"
+CELL_TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
+"""An experiment cell's evaluation tables; ``methods.parquet`` is written last."""
+# Files a run writes before it binds the directory to its job (see RunDir.bind).
+STARTUP_FILES = frozenset(
+    {
+        "contexts.parquet",
+        "held_out.parquet",
+        "nodes.parquet",
+        "members.parquet",
+        "embeddings.parquet",
+        "history.parquet",
+    }
+)
+# Fault injection for tests and drills: SIGKILL this process right after it writes this file.
+KILL_AFTER_WRITE_ENV = "CTXTREE_KILL_AFTER_WRITE"
+
+
+def _as_uri(path: str) -> str:
+    return path if "://" in path else Path(path).resolve().as_uri()
+
+
+def write_parquet(path: str | Path, table: pa.Table) -> None:
+    """Write one Parquet file atomically (any path or URI), with ctxtree's metadata."""
+    parent, _, name = str(path).rstrip("/").rpartition("/")
+    RunDir(parent or ".").write_table(name, table)
+
+
+class RunDir:
+    """One run directory: atomic JSON/Parquet files, the job binding and the cell paths."""
+
+    def __init__(self, uri: str | Path) -> None:
+        self.uri = str(uri).rstrip("/") or "/"
+        self.fs, self.root = pafs.FileSystem.from_uri(_as_uri(self.uri))
+
+    def __repr__(self) -> str:
+        return f"RunDir({self.uri!r})"
+
+    # -- paths ----------------------------------------------------------------------------
+    def path(self, name: str) -> str:
+        """The filesystem path of ``name`` inside the directory."""
+        return f"{self.root.rstrip('/')}/{name}"
+
+    def child(self, name: str) -> RunDir:
+        """A sub-directory as a run directory of its own."""
+        return RunDir(f"{self.uri}/{name}")
+
+    def local_path(self) -> Path | None:
+        """The directory on local disk, or None for object storage."""
+        return Path(self.root) if isinstance(self.fs, pafs.LocalFileSystem) else None
+
+    def tune_storage(self) -> str:
+        """Where the run's Tune experiments live: ``<run_dir>/tune`` (a path or URI)."""
+        return f"{self.uri}/tune" if "://" in self.uri else self.path("tune")
+
+    def exists(self, name: str) -> bool:
+        return self.fs.get_file_info(self.path(name)).type != pafs.FileType.NotFound
+
+    def entries(self) -> list[str]:
+        """Names directly inside the directory (empty when it does not exist)."""
+        infos = self.fs.get_file_info(pafs.FileSelector(self.root, allow_not_found=True))
+        return sorted(i.base_name for i in infos)
+
+    # -- atomic files ---------------------------------------------------------------------
+    def _atomic(self, name: str, write: Callable[[str], None]) -> None:
+        self.fs.create_dir(self.root, recursive=True)
+        tmp = self.path(f".{name}.{uuid.uuid4().hex}.tmp")
+        try:
+            write(tmp)
+            self.fs.move(tmp, self.path(name))
+        except BaseException:
+            if self.fs.get_file_info(tmp).type != pafs.FileType.NotFound:
+                self.fs.delete_file(tmp)
+            raise
+        if os.environ.get(KILL_AFTER_WRITE_ENV) == name:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    def write_table(self, name: str, table: pa.Table) -> None:
+        """Write ``name`` (Parquet) atomically, tagged with the schema version and table."""
+        meta = dict(table.schema.metadata or {})
+        meta.update(
+            {
+                b"ctxtree.schema_version": SCHEMA_VERSION.encode(),
+                b"ctxtree.table": name.removesuffix(".parquet").encode(),
+            }
+        )
+        table = table.replace_schema_metadata(meta)
+        self._atomic(name, lambda p: pq.write_table(table, p, filesystem=self.fs))
+
+    def read_table(self, name: str) -> pa.Table:
+        return pq.read_table(self.path(name), filesystem=self.fs)
+
+    def write_json(self, name: str, data: dict[str, Any]) -> None:
+        blob = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
+
+        def write(p: str) -> None:
+            with self.fs.open_output_stream(p) as out:
+                out.write(blob)
+
+        self._atomic(name, write)
+
+    def read_json(self, name: str) -> dict[str, Any]:
+        with self.fs.open_input_stream(self.path(name)) as src:
+            return json.loads(src.read().decode())
+
+    # -- the job binding ------------------------------------------------------------------
+    def check_job(self, job: JobConfig) -> bool:
+        """True when the directory holds a run of ``job``; False when it holds none yet.
+
+        Raises:
+            ConfigError: the directory holds a run of another job or config, or files that
+                are not ctxtree's.
+        """
+        if not self.exists(JOB_FILE):
+            foreign = [e for e in self.entries() if not _startup_file(e)]
+            if foreign:
+                raise ConfigError(
+                    "--run-dir",
+                    self.uri,
+                    f"exists, is not empty and holds no ctxtree run (no {JOB_FILE}; found "
+                    f"{', '.join(foreign[:3])})",
+                )
+            return False
+        stored = self.read_json(JOB_FILE)
+        if stored.get("config_hash") != job.config_hash():
+            raise ConfigError(
+                "--run-dir",
+                self.uri,
+                f"holds a run of job {stored.get('job', {}).get('name')!r} with config hash "
+                f"{stored.get('config_hash')}, not {job.config_hash()} (this job); use a new "
+                "run directory or the same config",
+            )
+        return True
+
+    def bind(self, job: JobConfig, *, start: Callable[[], None]) -> bool:
+        """Resume a run of ``job`` here, or start one: ``start()`` writes its first files,
+        then ``job.json`` is written, so a start killed half-way is never taken for a run.
+
+        Returns:
+            True when a run of ``job`` was resumed.
+        """
+        if self.check_job(job):
+            return True
+        for name in self.entries():  # what an interrupted start left
+            self.fs.delete_file(self.path(name))
+        start()
+        self.write_json(
+            JOB_FILE,
+            {
+                "schema_version": SCHEMA_VERSION,
+                "config_hash": job.config_hash(),
+                "job": job.model_dump(mode="json", by_alias=True),
+            },
+        )
+        return False
+
+    def read_job(self) -> JobConfig:
+        """The job this directory is bound to."""
+        return JobConfig.model_validate(self.read_json(JOB_FILE)["job"])
+
+    # -- experiment cells -----------------------------------------------------------------
+    def cell(self, name: str) -> RunDir:
+        """The directory of one experiment cell: ``cells/<name>``."""
+        return self.child(f"{CELLS}/{name}")
+
+    def cell_names(self) -> list[str]:
+        """The cells stored so far, finished or not."""
+        return self.child(CELLS).entries()
+
+    def cell_done(self, name: str) -> bool:
+        """Whether cell ``name`` has all its evaluation tables."""
+        cell = self.cell(name)
+        return all(cell.exists(t) for t in CELL_TABLES)
+
+
+def _startup_file(name: str) -> bool:
+    return name in STARTUP_FILES or (name.startswith(".") and name.endswith(".tmp"))
