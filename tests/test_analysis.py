@@ -15,7 +15,7 @@ from ctxtree.run_dir import RunDir
 
 from conftest import JOBS
 
-GROUPS = ["low"] * 10 + ["high"] * 10
+GROUPS = ["low"] * 6 + ["high"] * 14  # unequal: the paper composite weights by size
 
 
 def _cell(seed: int, rng: np.random.Generator) -> dict[str, list[dict]]:
@@ -72,8 +72,14 @@ def test_per_seed_rows_match_scipy_and_the_papers_composite(experiment):
         assert rows.loc[(seed, "base"), "p_paired"] == pytest.approx(stats.ttest_rel(a, b).pvalue)
         assert rows.loc[(seed, "base"), "diff"] == pytest.approx((a - b).mean())
         paper = ep[(ep["seed"] == seed) & (ep["protocol"] == "paper") & (ep["method"] == "algo1")]
-        means = paper.groupby("policy")["return"].mean()
-        assert rows.loc[(seed, "algo1"), "paper_value"] == pytest.approx(means.mean())  # 10 / 10
+        by_policy = paper.groupby("policy")["return"]
+        means, ses = by_policy.mean(), by_policy.std(ddof=1) / np.sqrt(by_policy.count())
+        w = pd.Series({"0.0": 6 / 20, "0.1": 14 / 20})  # cluster sizes, not episode counts
+        assert rows.loc[(seed, "algo1"), "paper_value"] == pytest.approx((w * means).sum())
+        assert rows.loc[(seed, "algo1"), "paper_se"] == pytest.approx(
+            np.sqrt((w**2 * ses**2).sum())
+        )
+        assert abs((w * means).sum() - means.mean()) > 100  # the weighting matters here
         assert rows.loc[(seed, "algo1"), "ari"] == pytest.approx(1.0)
 
 

@@ -294,7 +294,7 @@ def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_pa
         if bound:  # the binding comes last: everything it promises is there
             assert set(pd.read_parquet(run_dir / "nodes.parquet").status) == {"pending"}
     done = _ctxtree("run", str(job), "--run-dir", str(run_dir))
-    out, err = done.communicate(timeout=600)
+    _, err = done.communicate(timeout=600)
     assert done.returncode == 0, err[-3000:]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert list(nodes.index) == ["0"] and nodes.loc["0", "status"] == "done"

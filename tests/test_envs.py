@@ -172,3 +172,19 @@ def test_asset_allocation_price_trends():
     mean = np.mean(prices, axis=0)  # periods x stocks
     slope = np.polyfit(np.arange(10), mean, 1)[0]
     assert slope[0] > 0.5 and abs(slope[1]) < 0.2 and slope[2] < -0.5
+
+
+@pytest.mark.parametrize("family", ["pendulum", "cartpole", "acrobot"])
+def test_parameter_table_matches_carls_declarations(family):
+    from ctxtree.envs import carl_family
+    from ctxtree.envs.parameters import FAMILY_PARAMETERS
+
+    carl = {
+        "pendulum": carl_family.CARLPendulum,
+        "cartpole": carl_family.CARLCartPole,
+        "acrobot": carl_family.CARLAcrobot,
+    }[family].get_context_features()
+    for name, spec in FAMILY_PARAMETERS[family].items():
+        declared = carl[name]
+        assert spec.default == pytest.approx(declared.default_value), name
+        assert spec.low == declared.lower and spec.high == declared.upper, name

@@ -104,7 +104,7 @@ def test_no_import_cycle():
             if nxt.startswith(f"{node}."):  # a package importing its own modules
                 continue
             if state.get(nxt) == 1:
-                cycle = path[path.index(nxt) :] + [nxt]
+                cycle = [*path[path.index(nxt) :], nxt]
                 raise AssertionError("import cycle: " + " -> ".join(cycle))
             if nxt not in state:
                 visit(nxt)
@@ -118,6 +118,6 @@ def test_no_import_cycle():
 
 def test_every_module_imports_in_a_fresh_interpreter():
     names = sorted(m for m in _modules() if not m.endswith("__main__"))
-    code = "import importlib\nfor m in %r:\n    importlib.import_module(m)\nprint('ok')" % names
+    code = f"import importlib\nfor m in {names!r}:\n    importlib.import_module(m)\nprint('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]

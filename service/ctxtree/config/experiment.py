@@ -8,7 +8,7 @@ from typing import Literal, get_args
 from pydantic import Field, field_validator
 
 from ctxtree.config.base import StrictSection
-from ctxtree.config.training import Algorithm
+from ctxtree.config.training import Algorithm, Architecture
 
 Method = Literal["algo1", "base", "direct", "oracle", "base_fair"]
 METHODS: tuple[str, ...] = get_args(Method)
@@ -42,7 +42,7 @@ class ExperimentConfig(StrictSection):
     """Sampler seed of the held-out contexts; None: contexts.seed + 1."""
     eval_seed: int = 12345
     """Seed of the evaluation episode sets (context draws and initial states)."""
-    baseline_architecture: Literal["f0", "f1"] = "f0"
+    baseline_architecture: Architecture = "f0"
     """Critic of the baseline policies: f0 as the paper's baselines; f1 gives them Algorithm
     1's critic, so that a difference between algo1 and the oracle is the clustering's alone."""
     standardize_direct: bool = False

@@ -13,6 +13,8 @@ from pydantic import Field
 from ctxtree.config.base import StrictSection
 
 Algorithm = Literal["ppo", "a2c", "appo"]
+Architecture = Literal["f0", "f1"]
+"""f0: the critic is an MLP on [s, c]; f1: V(s, c) = phi_s(s)^T phi_c(c)."""
 
 
 class ModelConfig(StrictSection):
@@ -68,7 +70,7 @@ class TrainingConfig(StrictSection):
     """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
     num_envs_per_env_runner: int = Field(default=4, ge=1)
     """Vectorised env copies per runner (each seeded differently)."""
-    architecture: Literal["f0", "f1"] = "f1"
+    architecture: Architecture = "f1"
     """Critic architecture: f1 = phi_s(s)^T phi_c(c) (Algorithm 1), f0 = MLP on concat."""
     model: ModelConfig = ModelConfig()
     """Network sizes."""

@@ -19,6 +19,7 @@ from or_gym.envs.finance.portfolio_opt import PortfolioOptEnv
 
 from ctxtree.envs.base import ContextualEnv
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.envs.parameters import ASSET_ALLOCATION
 
 PERIODS = 10
 START_PRICE = 10.0
@@ -55,9 +56,10 @@ class AssetAllocationContextEnv(ContextualEnv):
 
     def _apply(self, params: dict[str, float]) -> None:
         sim = self.sim
-        sim.initial_cash = params.get("initial_cash", 1000.0)
-        sim.buy_cost = np.array([params.get(f"buy_{i}", 0.01) for i in (1, 2, 3)])
-        sim.sell_cost = np.array([params.get(f"sell_{i}", 0.01) for i in (1, 2, 3)])
+        value = {name: params.get(name, spec.default) for name, spec in ASSET_ALLOCATION.items()}
+        sim.initial_cash = value["initial_cash"]
+        sim.buy_cost = np.array([value[f"buy_{i}"] for i in (1, 2, 3)])
+        sim.sell_cost = np.array([value[f"sell_{i}"] for i in (1, 2, 3)])
 
     def _reset_base(self, row: int, seed: int | None) -> np.ndarray:
         if seed is not None:

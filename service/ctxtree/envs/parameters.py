@@ -1,7 +1,8 @@
 """The simulator parameters each env family lets a context set, with their physical bounds.
 
-Kept free of simulator imports so that a job validates in milliseconds; the env modules check
-at import time that the CARL families' entries match CARL's own declarations.
+Kept free of simulator imports so that a job validates in milliseconds. A parameter a job does
+not set keeps its ``default``, the simulator's own (``tests/test_envs.py`` checks the CARL
+families' names, defaults and bounds against CARL's declarations).
 """
 
 from __future__ import annotations

@@ -82,10 +82,10 @@ def baseline_nodes(*, job: JobConfig, contexts: ContextSet, methods: list[str]) 
         elif method == "direct":
             nodes += _direct_nodes(job, contexts)
         else:
-            labels = list(dict.fromkeys(contexts.groups.tolist()))
+            groups = _true_groups(contexts)
             nodes += [
-                _node(f"oracle.{i}", job, contexts.ids[contexts.groups == g])
-                for i, g in enumerate(labels)
+                _node(f"oracle.{i}", job, contexts.ids[groups == g])
+                for i, g in enumerate(dict.fromkeys(groups.tolist()))
             ]
     return nodes
 
@@ -153,7 +153,7 @@ def load_algo1(run_dir: str) -> MethodPolicy:
     return MethodPolicy(
         name="algo1",
         clusters={n.node_id: np.asarray(n.members) for n in leaves},
-        checkpoints={n.node_id: n.checkpoint for n in leaves},
+        checkpoints={n.node_id: n.trained_checkpoint() for n in leaves},
         env_steps=sum(n.env_steps for n in composite.nodes.values()),
         wall_s=sum(n.wall_s for n in composite.nodes.values()),
         router=composite.router,
@@ -172,7 +172,7 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
     return MethodPolicy(
         name=method,
         clusters={n.node_id: np.asarray(n.members) for n in nodes},
-        checkpoints={n.node_id: n.checkpoint for n in nodes},
+        checkpoints={n.node_id: n.trained_checkpoint() for n in nodes},
         env_steps=sum(n.env_steps for n in nodes),
         wall_s=sum(n.wall_s for n in nodes),
         router=Router.of_members(
@@ -183,12 +183,19 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
     )
 
 
+def _true_groups(contexts: ContextSet) -> np.ndarray:
+    """The declared true group of each context (the oracle needs them)."""
+    if contexts.groups is None:
+        raise ValueError("the oracle needs true groups (contexts.groups)")
+    return contexts.groups
+
+
 def _unseen_rule(
     method: str, nodes: list[NodeRecord], train: ContextSet, job: JobConfig
 ) -> UnseenRule:
     """Where a baseline sends contexts it was not trained on."""
     if method == "oracle":
-        group_of = dict(zip(train.ids.tolist(), train.groups.tolist(), strict=True))
+        group_of = dict(zip(train.ids.tolist(), _true_groups(train).tolist(), strict=True))
         return ByGroup({group_of[n.members[0]]: n.node_id for n in nodes})
     if method == "direct" and nodes[0].centroid is not None:
         return NearestCentroid(

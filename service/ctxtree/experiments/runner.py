@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import pyarrow as pa
 
-from ctxtree.config import JobConfig
+from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.checks import check_tree
-from ctxtree.config.experiment import METHODS
+from ctxtree.config.experiment import METHODS, ExperimentConfig
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.experiments.baselines import train_baselines
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
@@ -60,16 +60,27 @@ class ExperimentOutcome:
         return not self.failed
 
 
+def experiment_of(job: JobConfig) -> ExperimentConfig:
+    """The job's ``experiment`` section.
+
+    Raises:
+        ConfigError: the job has none (it is a tree job, run by ``ctxtree run`` as such).
+    """
+    if job.experiment is None:
+        raise ConfigError("experiment", None, "the job has no experiment section")
+    return job.experiment
+
+
 def methods_of(job: JobConfig) -> list[str]:
     """The methods the job compares (all of them by default; oracle only with groups)."""
-    chosen = job.experiment.methods
-    if chosen is None:
-        chosen = [m for m in METHODS if m != "oracle" or job.contexts.groups]
-    return list(chosen)
+    chosen = experiment_of(job).methods
+    if chosen is not None:
+        return list(chosen)
+    return [m for m in METHODS if m != "oracle" or job.contexts.groups]
 
 
 def cells_of(job: JobConfig) -> list[Cell]:
-    exp = job.experiment
+    exp = experiment_of(job)
     algorithms = exp.algorithms or [job.training.algorithm]
     seeds = exp.seeds or [job.training.seed]
     return [Cell(a, s) for a in algorithms for s in seeds]
@@ -85,7 +96,7 @@ def cell_job(job: JobConfig, cell: Cell) -> JobConfig:
 
 def held_out_contexts(job: JobConfig) -> ContextSet:
     """A fresh sample from the job's context distribution (same ids, groups, features)."""
-    seed = job.experiment.held_out_seed
+    seed = experiment_of(job).held_out_seed
     seed = job.contexts.seed + 1 if seed is None else seed
     return sample_contexts(job.contexts.model_copy(update={"seed": seed}))
 
@@ -102,7 +113,7 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
     for cell in cells:
         check_algorithm_config(cell_job(job, cell), contexts)
     splits = {"train": contexts}
-    if job.experiment.held_out:
+    if experiment_of(job).held_out:
         splits["held_out"] = held_out_contexts(job)
     run = RunDir(run_dir)
     store = TreeStore(run)
@@ -157,7 +168,7 @@ def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet
     import ray
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    exp = job.experiment
+    exp = experiment_of(job)
     paired = {
         name: paired_episode_set(c.ids, c.groups, episodes=exp.episodes, seed=exp.eval_seed)
         for name, c in splits.items()

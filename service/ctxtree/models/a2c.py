@@ -15,37 +15,38 @@ would turn it back into something else.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import torch
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 from ray.rllib.algorithms.ppo import PPO, PPOConfig
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.learner.learner import ENTROPY_KEY, POLICY_LOSS_KEY, VF_LOSS_KEY
+from ray.rllib.core.rl_module.apis import ValueFunctionAPI
+from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.evaluation.postprocessing import Postprocessing
+from ray.rllib.utils.annotations import override
 from ray.rllib.utils.torch_utils import explained_variance
-
-A2C_NAME = "ctxtree-A2C"
 
 
 class A2CConfig(PPOConfig):
     """Config of :class:`A2C`: PPOConfig's fields, A2C's defaults and constraints."""
 
     def __init__(self, algo_class: type | None = None) -> None:
+        """What makes it A2C; hyperparameters come from ctxtree's defaults table
+        (:data:`ctxtree.training.algorithm.DEFAULTS`) like every other algorithm's."""
         super().__init__(algo_class=algo_class or A2C)
-        self.lr = 7e-4
         self.num_epochs = 1
         self.minibatch_size = None
         self.use_kl_loss = False
         self.kl_coeff = 0.0
-        self.lambda_ = 1.0
-        self.entropy_coeff = 0.01
-        self.vf_loss_coeff = 0.5
-        self.grad_clip = 0.5
 
+    @override(PPOConfig)
     def get_default_learner_class(self) -> type:
         return A2CTorchLearner
 
+    @override(PPOConfig)
     def validate(self) -> None:
         super().validate()
         if self.num_epochs != 1:
@@ -62,27 +63,27 @@ class A2CConfig(PPOConfig):
 class A2CTorchLearner(PPOTorchLearner):
     """Learner with the A2C loss (GAE from PPOLearner's connector, no ratio or clipping)."""
 
+    @override(PPOTorchLearner)
     def compute_loss_for_module(
-        self, *, module_id: str, config: A2CConfig, batch: dict[str, Any], fwd_out: dict
+        self, *, module_id: str, config: AlgorithmConfig, batch: dict[str, Any], fwd_out: dict
     ) -> torch.Tensor:
-        module = self.module[module_id].unwrapped()
-        if Columns.LOSS_MASK in batch:
-            mask = batch[Columns.LOSS_MASK]
+        module = cast(ValueFunctionAPI, self.module[module_id].unwrapped())
+        mask = batch.get(Columns.LOSS_MASK)
 
-            def mean(x: torch.Tensor) -> torch.Tensor:
-                return torch.sum(x[mask]) / torch.sum(mask)
-        else:
-            mean = torch.mean
-        dist = module.get_train_action_dist_cls().from_logits(fwd_out[Columns.ACTION_DIST_INPUTS])
-        logp = dist.logp(batch[Columns.ACTIONS])
+        def mean(x: torch.Tensor) -> torch.Tensor:
+            return torch.mean(x) if mask is None else torch.sum(x[mask]) / torch.sum(mask)
+
+        dist_cls = cast(RLModule, module).get_train_action_dist_cls()
+        dist = dist_cls.from_logits(fwd_out[Columns.ACTION_DIST_INPUTS])
+        logp = cast(torch.Tensor, dist.logp(batch[Columns.ACTIONS]))
         advantages = batch[Postprocessing.ADVANTAGES]
         values = module.compute_values(batch, embeddings=fwd_out.get(Columns.EMBEDDINGS))
         targets = batch[Postprocessing.VALUE_TARGETS]
         policy_loss = mean(-logp * advantages)
         vf_loss = mean(torch.pow(values - targets, 2.0))
-        entropy = mean(dist.entropy())
+        entropy = mean(cast(torch.Tensor, dist.entropy()))
         coeff = self.entropy_coeff_schedulers_per_module[module_id].get_current_value()
-        total = policy_loss + config.vf_loss_coeff * vf_loss - coeff * entropy
+        total = policy_loss + cast(A2CConfig, config).vf_loss_coeff * vf_loss - coeff * entropy
         self.metrics.log_dict(
             {
                 POLICY_LOSS_KEY: policy_loss,
@@ -100,13 +101,6 @@ class A2C(PPO):
     """Synchronous advantage actor-critic (see module docstring)."""
 
     @classmethod
+    @override(PPO)
     def get_default_config(cls) -> A2CConfig:
         return A2CConfig()
-
-
-def register_a2c() -> str:
-    """Register A2C with Tune under :data:`A2C_NAME` (idempotent); returns the name."""
-    from ray.tune.registry import register_trainable
-
-    register_trainable(A2C_NAME, A2C)
-    return A2C_NAME

@@ -17,6 +17,10 @@ class F0Module(ContextualModule):
     def critic_attributes(self) -> list[str]:
         return ["critic"]
 
-    def _values(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-        """MLP([s, c])."""
-        return self.critic(torch.cat([state, context], dim=-1)).squeeze(-1)
+    def _critic_embeddings(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """The critic MLP's last hidden layer on [s, c]."""
+        return self.critic[:-1](torch.cat([state, context], dim=-1))
+
+    def _value_head(self, embeddings: torch.Tensor) -> torch.Tensor:
+        """The critic's output layer."""
+        return self.critic[-1](embeddings).squeeze(-1)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ctxtree.models.contextual_module import ContextualModule
+from ctxtree.models.contextual_module import MODEL_DEFAULTS, ContextualModule
 from ctxtree.models.networks import TwoTowers
 
 STATE_TOWER, CONTEXT_TOWER = 0, 1
@@ -29,7 +29,7 @@ class F1Module(ContextualModule):
     """Algorithm 1's module: the F0 actor and the factorised critic."""
 
     def _build_critic(self) -> None:
-        q = int(self.model_config.get("embedding_dim", 8))
+        q = int(self.config_dict().get("embedding_dim", MODEL_DEFAULTS.embedding_dim))
         self.towers = TwoTowers(
             (self.obs_dim, self.ctx_dim), self.hidden, q, activation=self.activation
         )
@@ -48,16 +48,31 @@ class F1Module(ContextualModule):
         """Context embedding of already-standardised contexts."""
         return self.towers.tower(CONTEXT_TOWER, context)
 
-    def _values(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-        """<phi_s(s), phi_c(c)>; in training mode also tracks E[phi_s phi_s^T]."""
+    def _critic_embeddings(self, state: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """phi_s(s) and phi_c(c) stacked (B x 2 x q).
+
+        Every forward in training mode (the learner's minibatches and its GAE pass over the
+        whole batch) also updates the running E[phi_s phi_s^T] of the value metric, so the
+        metric follows the states the critic is trained on; inference and evaluation
+        forwards (eval mode) do not touch it.
+        """
         phi_s, phi_c = self.towers.both(state, context)
         if self.training:
             self._track_state_moment(phi_s.detach())
-        return (phi_s * phi_c).sum(dim=-1)
+        return torch.stack([phi_s, phi_c], dim=-2)
+
+    def _value_head(self, embeddings: torch.Tensor) -> torch.Tensor:
+        """<phi_s(s), phi_c(c)>."""
+        return (embeddings[..., 0, :] * embeddings[..., 1, :]).sum(dim=-1)
 
     @torch.no_grad()
     def _track_state_moment(self, phi_s: torch.Tensor, decay: float = 0.99) -> None:
-        """Update the running E[phi_s phi_s^T] with a batch of state embeddings."""
+        """Update the running E[phi_s phi_s^T] with a batch of state embeddings.
+
+        An exponential average (decay 0.99 per training forward) that forgets the states of
+        early, poorer policies; ``state_moment_weight`` is the same average of 1, so
+        ``state_moment / state_moment_weight`` is bias-corrected from the first batch on.
+        """
         batch_moment = phi_s.T @ phi_s / max(1, phi_s.shape[0])
         self.state_moment.mul_(decay).add_(batch_moment, alpha=1 - decay)
         self.state_moment_weight.mul_(decay).add_(1 - decay)
@@ -68,6 +83,8 @@ class F1Module(ContextualModule):
         if float(self.state_moment_weight) <= 0:
             return torch.eye(q)
         moment = self.state_moment / self.state_moment_weight
+        # A jitter of 1e-6 of the mean eigenvalue keeps the factorisation defined when some
+        # direction of phi_s is (numerically) never used.
         return torch.linalg.cholesky(moment + 1e-6 * torch.eye(q) * moment.trace() / q)
 
     @torch.no_grad()

@@ -128,7 +128,7 @@ def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
                 {"actions": result.actions.tolist(), "leaves": [str(x) for x in result.leaves]}
             )
 
-    return CompositeServer.bind()
+    return CompositeServer.bind()  # type: ignore[attr-defined]  # added by @serve.deployment
 
 
 def serve_forever(

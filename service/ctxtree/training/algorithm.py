@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from ray.rllib.algorithms.algorithm import Algorithm
@@ -19,6 +19,7 @@ from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 from ray.rllib.algorithms.appo import APPOConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.learner.learner_group import LearnerGroup
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.utils.metrics import (
     ALL_MODULES,
@@ -31,12 +32,13 @@ from ray.rllib.utils.metrics import (
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.training import Algorithm as AlgorithmName
-from ctxtree.config.training import Hyperparameters, TrainingConfig
+from ctxtree.config.training import Architecture, TrainingConfig
 from ctxtree.envs import env_config, register_envs
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.models.a2c import A2CConfig
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
+from ctxtree.training.defaults import OBS_SCALE, ResolvedHyperparameters, resolve_hyperparameters
 
 ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
     "ppo": PPOConfig,
@@ -44,54 +46,11 @@ ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
     "appo": APPOConfig,
 }
 MODULES = {"f0": F0Module, "f1": F1Module}
-NO_VF_CLIP = 1e6
 EVALUATE_ONLY_ON_REQUEST = 10**9
-
-# Defaults, most general first: (family or "*", algorithm or "*") -> hyperparameters.
-# Later entries win; the job's training.common and training.<algorithm> win over all.
-DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
-    ("*", "*"): {
-        "lr": 3e-4,
-        "gamma": 0.99,
-        "lambda_": 0.95,
-        "train_batch_size": 2000,
-        "minibatch_size": 128,
-        "num_epochs": 10,
-        "entropy_coeff": 0.0,
-        "vf_loss_coeff": 0.5,
-        "grad_clip": 0.5,
-        "clip_param": 0.2,
-        "vf_clip_param": NO_VF_CLIP,
-    },
-    # A2C: small synchronous batches, many single steps (measured on dummy-cartpole: 30k steps
-    # reach 60-200 over 3 seeds, F0 and F1; 7e-4 / 500-step batches stayed near 35).
-    ("*", "a2c"): {"lr": 2e-3, "train_batch_size": 128, "grad_clip": 10.0},
-    # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
-    ("*", "appo"): {"lr": 2e-3, "lambda_": 1.0, "num_epochs": 1, "train_batch_size": 500},
-    ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 64, "num_epochs": 6},
-    ("toy", "*"): {"gamma": 0.9, "train_batch_size": 1000},
-    ("asset_allocation", "*"): {"gamma": 1.0, "lambda_": 1.0},
-}
-# Per-dimension divisors of the raw state (cash ~1000, prices ~10, holdings ~100).
-OBS_SCALE = {"asset_allocation": [1000.0, 10.0, 10.0, 10.0, 100.0, 100.0, 100.0]}
 
 
 class NoSamplesError(RuntimeError):
     """Iterations sample or train nothing (RLlib would otherwise go on returning empty results)."""
-
-
-def resolve_hyperparameters(training: TrainingConfig, family: str) -> dict[str, float]:
-    """The hyperparameters one algorithm gets for one env family, defaults filled in."""
-    algo = training.algorithm
-    out: dict[str, float] = {}
-    for key in (("*", "*"), ("*", algo), (family, "*"), (family, algo)):
-        out.update(DEFAULTS.get(key, {}))
-    override: Hyperparameters = getattr(training, algo)
-    for section in (training.common, override):
-        out.update({k: v for k, v in section.model_dump().items() if v is not None})
-    if algo == "a2c":
-        out.update(num_epochs=1, minibatch_size=None)
-    return out
 
 
 def module_spec(
@@ -116,7 +75,7 @@ def build_algorithm_config(
     *,
     job: JobConfig,
     contexts: ContextSet,
-    architecture: str | None = None,
+    architecture: Architecture | None = None,
     algorithm: AlgorithmName | None = None,
     seed: int | None = None,
 ) -> AlgorithmConfig:
@@ -130,7 +89,6 @@ def build_algorithm_config(
     training = job.training
     if algorithm is not None:
         training = training.model_copy(update={"algorithm": algorithm})
-    hyper = resolve_hyperparameters(training, job.env.family)
     cfg = ALGORITHM_CONFIGS[training.algorithm]()
     cfg = (
         cfg.environment(
@@ -157,50 +115,63 @@ def build_algorithm_config(
         )
         .debugging(seed=training.seed if seed is None else seed, log_level="ERROR")
         .reporting(metrics_num_episodes_for_smoothing=20)
-        .evaluation(  # algo.evaluate(): greedy episodes in the driver's process, one env
-            # at a time: with several vectorised copies, "the first N finished episodes"
-            # over-represents short episodes (measured: 152 vs 190 on dummy-cartpole).
-            evaluation_num_env_runners=0,
-            # RLlib only builds a separate (greedy) eval runner when an interval is set;
-            # without one, evaluate() silently samples the *training* runner, exploring.
-            # An interval that is never reached builds it without evaluating during train().
-            evaluation_interval=EVALUATE_ONLY_ON_REQUEST,
-            evaluation_duration=20,
-            evaluation_duration_unit="episodes",
-            evaluation_config=AlgorithmConfig.overrides(explore=False, num_envs_per_env_runner=1),
-        )
     )
-    common = {
-        k: hyper[k]
-        for k in (
-            "lr",
-            "gamma",
-            "lambda_",
-            "train_batch_size",
-            "entropy_coeff",
-            "vf_loss_coeff",
-            "grad_clip",
-        )
-    }
-    cfg.training(grad_clip_by="norm", **common)
-    if training.algorithm in ("ppo", "a2c"):
-        cfg.training(
-            num_epochs=hyper["num_epochs"],
-            minibatch_size=hyper["minibatch_size"],
-            clip_param=hyper["clip_param"],
-            vf_clip_param=hyper["vf_clip_param"],
-            use_kl_loss=False,
-        )
-    else:  # APPO on a small machine: local learner, no aggregator actors (see README)
-        cfg.learners(num_aggregator_actors_per_learner=0)
-        cfg.reporting(min_time_s_per_iteration=1)  # IMPALA's default of 10 s hides progress
-        cfg.training(
-            clip_param=hyper["clip_param"],
-            num_epochs=hyper["num_epochs"],
-            minibatch_size=None,
-            use_kl_loss=False,
-        )
+    _greedy_evaluation(cfg)
+    _hyperparameters(cfg, resolve_hyperparameters(training, job.env.family), training.algorithm)
     return cfg
+
+
+def _greedy_evaluation(cfg: AlgorithmConfig) -> None:
+    """``algo.evaluate()``: greedy episodes in the driver's process, one env at a time.
+
+    With several vectorised copies, "the first N finished episodes" over-represents short
+    episodes (measured: 152 vs 190 on dummy-cartpole). RLlib only builds a separate (greedy)
+    eval runner when an interval is set; without one, evaluate() silently samples the
+    *training* runner, exploring. An interval that is never reached builds it without
+    evaluating during train().
+    """
+    cfg.evaluation(
+        evaluation_num_env_runners=0,
+        evaluation_interval=EVALUATE_ONLY_ON_REQUEST,
+        evaluation_duration=20,
+        evaluation_duration_unit="episodes",
+        evaluation_config=AlgorithmConfig.overrides(explore=False, num_envs_per_env_runner=1),
+    )
+
+
+def _hyperparameters(cfg: AlgorithmConfig, hyper: ResolvedHyperparameters, algo: str) -> None:
+    """Set the resolved hyperparameters on a PPO, A2C or APPO config."""
+    cfg.training(
+        grad_clip_by="norm",
+        lr=hyper.lr,
+        gamma=hyper.gamma,
+        train_batch_size=hyper.train_batch_size,
+        grad_clip=hyper.grad_clip,
+    )
+    if algo in ("ppo", "a2c"):
+        cast(PPOConfig, cfg).training(
+            lambda_=hyper.lambda_,
+            entropy_coeff=hyper.entropy_coeff,
+            vf_loss_coeff=hyper.vf_loss_coeff,
+            num_epochs=hyper.num_epochs,
+            minibatch_size=hyper.minibatch_size,
+            clip_param=hyper.clip_param,
+            vf_clip_param=hyper.vf_clip_param,
+            use_kl_loss=False,
+        )
+        return
+    appo = cast(APPOConfig, cfg)  # on a small machine: local learner, no aggregator actors
+    appo.learners(num_aggregator_actors_per_learner=0)
+    appo.reporting(min_time_s_per_iteration=1)  # IMPALA's default of 10 s hides progress
+    appo.training(
+        lambda_=hyper.lambda_,
+        entropy_coeff=hyper.entropy_coeff,
+        vf_loss_coeff=hyper.vf_loss_coeff,
+        clip_param=hyper.clip_param,
+        num_epochs=hyper.num_epochs,
+        minibatch_size=None,
+        use_kl_loss=False,
+    )
 
 
 def check_algorithm_config(job: JobConfig, contexts: ContextSet) -> None:
@@ -321,5 +292,11 @@ def learner_embeddings(algo: Algorithm, contexts: np.ndarray) -> np.ndarray:
     def embed(learner: Any) -> np.ndarray:
         return learner.module[DEFAULT_MODULE_ID].unwrapped().context_embeddings(contexts)
 
-    results = [r.get() for r in algo.learner_group.foreach_learner(embed)]
-    return results[0]
+    return next(r.get() for r in learner_group_of(algo).foreach_learner(embed))
+
+
+def learner_group_of(algo: Algorithm) -> LearnerGroup:
+    """The learner group of a built Algorithm (new API stack: always there once built)."""
+    if algo.learner_group is None:
+        raise RuntimeError("the algorithm has no learner group (was it built?)")
+    return algo.learner_group

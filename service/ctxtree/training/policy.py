@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, cast
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +19,8 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.spaces.space_utils import unsquash_action
 
 from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
+from ctxtree.models.contextual_module import ContextualModule
+from ctxtree.models.f1 import F1Module
 from ctxtree.training.rollout import Episode, run_episodes
 
 MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
@@ -30,25 +32,42 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray: ...
 
 
-def load_module(path: str | Path) -> RLModule:
-    """Restore an RLModule from an Algorithm checkpoint dir or a module dir (no Ray needed)."""
+def load_module(path: str | Path | None) -> ContextualModule:
+    """Restore an F0/F1 module from an Algorithm checkpoint dir or a module dir (no Ray).
+
+    Raises:
+        ValueError: for a node without a checkpoint (None) or a module that is not ctxtree's.
+    """
+    if path is None:
+        raise ValueError("no checkpoint: the policy was never trained")
     path = Path(path)
     if (path / MODULE_SUBPATH).exists():
         path = path / MODULE_SUBPATH
-    return RLModule.from_checkpoint(path)
+    module = RLModule.from_checkpoint(path)
+    if not isinstance(module, ContextualModule):
+        raise ValueError(f"{path}: holds a {type(module).__name__}, not a ctxtree module")
+    return module
+
+
+def load_f1(path: str | Path | None) -> F1Module:
+    """Restore an F1 module (one whose critic embeds contexts), as :func:`load_module`."""
+    module = load_module(path)
+    if not isinstance(module, F1Module):
+        raise ValueError(f"{path}: holds a {type(module).__name__}; embeddings need F1")
+    return module
 
 
 class GreedyPolicy:
     """Deterministic actions of a contextual RLModule for batches of (state, context)."""
 
-    def __init__(self, module: RLModule) -> None:
+    def __init__(self, module: ContextualModule) -> None:
         self.module = module
-        self.action_space: gym.Space = module.action_space
+        self.action_space = cast(gym.Space, module.action_space)
         self._dist = module.get_inference_action_dist_cls()
         module.eval()
 
     @classmethod
-    def load(cls, path: str | Path) -> GreedyPolicy:
+    def load(cls, path: str | Path | None) -> GreedyPolicy:
         """From an Algorithm checkpoint dir or a module dir."""
         return cls(load_module(path))
 
@@ -63,7 +82,7 @@ class GreedyPolicy:
         }
         out = self.module.forward_inference(batch)
         dist = self._dist.from_logits(out[Columns.ACTION_DIST_INPUTS]).to_deterministic()
-        actions = dist.sample().numpy()
+        actions = cast(torch.Tensor, dist.sample()).numpy()
         if isinstance(self.action_space, gym.spaces.Box):
             actions = np.stack([unsquash_action(a, self.action_space) for a in actions])
         return actions

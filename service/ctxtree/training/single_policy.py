@@ -17,6 +17,8 @@ import numpy as np
 import pyarrow as pa
 
 from ctxtree.config import ConfigError, JobConfig
+from ctxtree.config.training import Algorithm as AlgorithmName
+from ctxtree.config.training import Architecture
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.ray_session import start_ray
@@ -30,8 +32,8 @@ class TrainRequest:
 
     job: JobConfig
     out: str
-    algorithm: str | None = None
-    architecture: str | None = None
+    algorithm: AlgorithmName | None = None
+    architecture: Architecture | None = None
     env_steps: int | None = None
     eval_episodes: int = 50
     address: str | None = None
@@ -42,8 +44,8 @@ class TrainSummary:
     """What a single-policy training produced."""
 
     job: str
-    algorithm: str
-    architecture: str
+    algorithm: AlgorithmName
+    architecture: Architecture
     contexts: int
     env_steps: int
     iterations: int

@@ -18,12 +18,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
+import gymnasium as gym
 import numpy as np
-from ray.rllib.core.rl_module.rl_module import RLModule
 
+from ctxtree.envs.base import OBS
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.training.policy import GreedyPolicy, act_routed, load_module
+from ctxtree.models.f1 import F1Module
+from ctxtree.training.policy import GreedyPolicy, act_routed, load_f1, load_module
 from ctxtree.tree.routing import Router
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
 
@@ -63,7 +66,7 @@ class CompositePolicy:
             unseen=self._descend,
         )
         self._policies: dict[str, GreedyPolicy] = {}
-        self._modules: dict[str, RLModule] = {}
+        self._modules: dict[str, F1Module] = {}
 
     @classmethod
     def load(cls, run_dir: str | Path) -> CompositePolicy:
@@ -82,7 +85,7 @@ class CompositePolicy:
             nodes=state.nodes,
             contexts=store.read_contexts(),
             metric=store.run.read_job().clustering.metric,
-            obs_shape=tuple(first.observation_space["obs"].shape),
+            obs_shape=tuple(cast(gym.spaces.Dict, first.observation_space)[OBS].shape or ()),
         )
 
     def policy(self, node_id: str) -> GreedyPolicy:
@@ -91,22 +94,22 @@ class CompositePolicy:
             self._policies[node_id] = GreedyPolicy.load(self.nodes[node_id].checkpoint)
         return self._policies[node_id]
 
-    def _module(self, node_id: str) -> RLModule:
+    def _module(self, node_id: str) -> F1Module:
         if node_id not in self._modules:
-            self._modules[node_id] = load_module(self.nodes[node_id].checkpoint)
+            self._modules[node_id] = load_f1(self.nodes[node_id].checkpoint)
         return self._modules[node_id]
 
-    def _descend(self, contexts: np.ndarray, groups: np.ndarray | None) -> np.ndarray:
+    def _descend(self, observed: np.ndarray, groups: np.ndarray | None) -> np.ndarray:
         """Leaves of unseen contexts: down the tree, one batched embedding per visited node."""
-        out = np.empty(len(contexts), dtype=object)
-        frontier = [(self.root, np.arange(len(contexts)))]
+        out = np.empty(len(observed), dtype=object)
+        frontier = [(self.root, np.arange(len(observed)))]
         while frontier:
             node, idx = frontier.pop()
             kids = self.children[node]
             if not kids:
                 out[idx] = node
                 continue
-            emb = self._module(node).context_embeddings(contexts[idx], metric=self.metric)
+            emb = self._module(node).context_embeddings(observed[idx], metric=self.metric)
             centres = np.stack([np.asarray(k.centroid, dtype=np.float32) for k in kids])
             choice = ((emb[:, None, :] - centres[None]) ** 2).sum(-1).argmin(axis=1)
             frontier += [

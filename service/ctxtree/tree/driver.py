@@ -25,7 +25,8 @@ from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
-from ctxtree.training.policy import load_module
+from ctxtree.training.policy import load_f1
+from ctxtree.tree.clustering import Partition
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
 from ctxtree.tree.trial import TrialPlan, plan_trial, trial_trainable
@@ -134,7 +135,10 @@ def train_level(
     plans = plans or [_trial_plan(job, n, state) for n in level]
     tuner = _tuner(job, store, contexts, level, plans)
     results = tuner.fit()
-    by_node = {r.config["node_id"]: r for r in results}
+    by_node = {}
+    for i in range(len(results)):
+        result = results[i]
+        by_node[(result.config or {})["node_id"]] = result
     for node in level:
         _record_trial(node, by_node.get(node.node_id), state)
 
@@ -142,8 +146,9 @@ def train_level(
 def expand(job: JobConfig, contexts: ContextSet, node: NodeRecord, state: TreeState) -> None:
     """Embed a trained node's contexts with its critic, decide, and add its children."""
     members = contexts.subset(node.members)
-    module = load_module(node.checkpoint)
-    emb = module.context_embeddings(members.observed, metric=job.clustering.metric)
+    emb = load_f1(node.checkpoint).context_embeddings(
+        members.observed, metric=job.clustering.metric
+    )
     decision = decide_split(
         embeddings=emb,
         node_silhouette=node.node_silhouette,
@@ -152,23 +157,31 @@ def expand(job: JobConfig, contexts: ContextSet, node: NodeRecord, state: TreeSt
         clustering=job.clustering,
     )
     _record_decision(node, decision)
-    labels = decision.partition.labels if decision.split else None
-    state.embeddings[node.node_id] = NodeEmbeddings(members.ids, emb, labels)
-    log(f"node {node.node_id}: {'split' if decision.split else 'leaf'} - {decision.reason}")
-    if decision.split:
-        for j in range(decision.partition.k):
-            child_members = members.ids[labels == j]
-            child = NodeRecord(
-                node_id=f"{node.node_id}.{j}",
-                parent_id=node.node_id,
-                depth=node.depth + 1,
-                algorithm=node.algorithm,
-                n_contexts=len(child_members),
-                members=[int(c) for c in child_members],
-                node_silhouette=decision.partition.child_silhouette(j),
-                centroid=decision.partition.centroids[j].astype(np.float32).tolist(),
-            )
+    part = decision.partition if decision.split else None
+    state.embeddings[node.node_id] = NodeEmbeddings(
+        members.ids, emb, None if part is None else part.labels
+    )
+    log(f"node {node.node_id}: {'split' if part else 'leaf'} - {decision.reason}")
+    if part is not None:
+        for child in _children(node, members.ids, part):
             state.nodes[child.node_id] = child
+
+
+def _children(node: NodeRecord, member_ids: np.ndarray, part: Partition) -> list[NodeRecord]:
+    """The pending children of a node that splits by ``part``."""
+    return [
+        NodeRecord(
+            node_id=f"{node.node_id}.{j}",
+            parent_id=node.node_id,
+            depth=node.depth + 1,
+            algorithm=node.algorithm,
+            n_contexts=int(np.sum(part.labels == j)),
+            members=[int(c) for c in member_ids[part.labels == j]],
+            node_silhouette=part.child_silhouette(j),
+            centroid=part.centroids[j].astype(np.float32).tolist(),
+        )
+        for j in range(part.k)
+    ]
 
 
 # ------------------------------------------------------------------------------ details

@@ -65,6 +65,16 @@ class NodeRecord:
     """This node's centre in its parent's embedding space (routing of unseen contexts)."""
     members: list[int] = field(default_factory=list, repr=False)
 
+    def trained_checkpoint(self) -> str:
+        """The checkpoint of a trained node.
+
+        Raises:
+            ValueError: the node has not been trained (no checkpoint).
+        """
+        if self.checkpoint is None:
+            raise ValueError(f"node {self.node_id} has no checkpoint (status {self.status})")
+        return self.checkpoint
+
 
 NODE_SCHEMA = pa.schema(
     [

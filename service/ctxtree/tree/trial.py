@@ -16,7 +16,7 @@ import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import ray
 from ray import tune
@@ -25,8 +25,9 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.tune import Checkpoint
 
 from ctxtree.config import JobConfig
+from ctxtree.config.training import Architecture
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.training.algorithm import build_algorithm_config, train_policy
+from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
 from ctxtree.training.policy import load_module
 
 CHECKPOINT_EVERY = 5
@@ -34,8 +35,6 @@ CHECKPOINT_EVERY = 5
 FAULT_ENV = "CTXTREE_FAULT_NODES"
 # Buffers that describe the child's own data and must not come from the parent.
 OWN_BUFFERS = ("context_norm.", "state_moment")
-
-Architecture = Literal["f0", "f1"]
 
 
 @dataclass(frozen=True)
@@ -98,10 +97,11 @@ def _init_from_parent(algo: Algorithm, parent_checkpoint: str) -> None:
     def load(learner: Any) -> None:
         learner.module[DEFAULT_MODULE_ID].load_state_dict(weights, strict=False)
 
-    algo.learner_group.foreach_learner(load)
-    algo.env_runner_group.sync_weights(
-        from_worker_or_learner_group=algo.learner_group, inference_only=True
-    )
+    learners = learner_group_of(algo)
+    learners.foreach_learner(load)
+    runners = algo.env_runner_group
+    if runners is not None:
+        runners.sync_weights(from_worker_or_learner_group=learners, inference_only=True)
 
 
 def _report(algo: Algorithm, metrics: dict[str, Any], *, final: bool) -> None:
