@@ -39,6 +39,8 @@ test-slow: setup
 	$(PY) -m pytest -m slow -q -p no:warnings
 
 bench: setup
+	$(PY) -m pip install -q -e ".[bench]"
+	$(PY) bench/peer_sb3.py
 	$(PY) bench/envs.py
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py

@@ -29,6 +29,8 @@ from ray.rllib.evaluation.postprocessing import Postprocessing
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.torch_utils import explained_variance
 
+from ctxtree.models.learners import PPOLearner
+
 
 class A2CConfig(PPOConfig):
     """Config of :class:`A2C`: PPOConfig's fields, A2C's defaults and constraints."""
@@ -60,7 +62,7 @@ class A2CConfig(PPOConfig):
             raise ValueError("A2C has no KL term: use_kl_loss must be False")
 
 
-class A2CTorchLearner(PPOTorchLearner):
+class A2CTorchLearner(PPOLearner):
     """Learner with the A2C loss (GAE from PPOLearner's connector, no ratio or clipping)."""
 
     @override(PPOTorchLearner)

@@ -38,7 +38,9 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.models.a2c import A2CConfig
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
+from ctxtree.models.learners import PPOLearner
 from ctxtree.training.defaults import OBS_SCALE, ResolvedHyperparameters, resolve_hyperparameters
+from ctxtree.training.env_runner import BulkEnvRunner
 
 ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
     "ppo": PPOConfig,
@@ -103,6 +105,9 @@ def build_algorithm_config(
             num_env_runners=training.num_env_runners,
             num_envs_per_env_runner=training.num_envs_per_env_runner,
             rollout_fragment_length="auto",
+            # the env creator builds the vector env itself (numpy for the classic families)
+            gym_env_vectorize_mode="vector_entry_point",
+            env_runner_cls=BulkEnvRunner,
         )
         .learners(num_learners=0)
         .rl_module(
@@ -149,6 +154,8 @@ def _hyperparameters(cfg: AlgorithmConfig, hyper: ResolvedHyperparameters, algo:
         grad_clip=hyper.grad_clip,
     )
     if algo in ("ppo", "a2c"):
+        if algo == "ppo":
+            cfg.learners(learner_class=PPOLearner)
         cast(PPOConfig, cfg).training(
             lambda_=hyper.lambda_,
             entropy_coeff=hyper.entropy_coeff,

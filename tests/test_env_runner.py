@@ -1,0 +1,52 @@
+"""The bulk env runner: RLlib episode chunks that add up, continue, and carry what PPO needs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from ray.rllib.core.columns import Columns
+from ray.rllib.utils.metrics import EPISODE_RETURN_MEAN
+
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+from ctxtree.training.algorithm import build_algorithm_config
+from ctxtree.training.env_runner import BulkEnvRunner
+
+from conftest import JOBS
+
+
+@pytest.fixture(scope="module")
+def runner(ray_local):
+    job = load_job(JOBS / "dummy-cartpole.yaml")
+    algo = build_algorithm_config(job=job, contexts=sample_contexts(job.contexts)).build_algo()
+    yield algo.env_runner
+    algo.stop()
+
+
+def test_chunks_add_up_continue_and_end_like_cartpole_episodes(runner):
+    assert isinstance(runner, BulkEnvRunner)
+    ongoing: dict[str, int] = {}  # episode id -> t where its last chunk ended
+    full: dict[str, float] = {}  # episode id -> return so far
+    finished = []
+    for _ in range(4):
+        episodes = runner.sample(num_timesteps=600, explore=True)
+        steps = sum(len(e) for e in episodes)
+        assert 600 <= steps < 600 + runner.num_envs
+        for e in episodes:
+            assert len(e.observations) == len(e) + 1 and len(e.actions) == len(e)
+            logp = e.get_extra_model_outputs(Columns.ACTION_LOGP)
+            assert len(logp) == len(e) and np.all(logp <= 0)
+            assert np.all(e.get_rewards() == 1.0)  # CartPole pays 1 per step
+            if e.id_ in ongoing:
+                assert e.t_started == ongoing.pop(e.id_)  # a continuation chunk
+            else:
+                assert e.t_started == 0
+            full[e.id_] = full.get(e.id_, 0.0) + float(e.get_return())
+            if e.is_done:
+                finished.append(full.pop(e.id_))
+            else:
+                ongoing[e.id_] = e.t
+        assert len(ongoing) <= runner.num_envs
+    assert len(finished) > 20
+    smoothed = runner.metrics.peek(EPISODE_RETURN_MEAN)  # over the last 20 episodes
+    assert float(smoothed) == pytest.approx(float(np.mean(finished[-20:])))

@@ -1,0 +1,71 @@
+"""The numpy vector envs reproduce CARL's single envs: same contexts, states, rewards, ends."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ctxtree.envs import CONTEXT, OBS, env_config, make_env, make_vector_env
+from ctxtree.envs.classic_vector import VECTOR_FAMILIES
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+
+from conftest import JOBS
+
+CASES = [
+    ("dummy-pendulum", 300),  # 200-step episodes: one autoreset per sub-env
+    ("dummy-cartpole", 300),  # random play ends episodes after ~20 steps
+    ("dummy-acrobot", 700),  # 500-step time limit
+    ("transformation-cartpole", 200),
+]
+
+
+def _pair(job_name: str, num_envs: int):
+    job = load_job(JOBS / f"{job_name}.yaml")
+    contexts = sample_contexts(job.contexts)
+    cfg = env_config(
+        family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
+    )
+    single = gym.vector.SyncVectorEnv([lambda: make_env(cfg) for _ in range(num_envs)])
+    return single, make_vector_env({**cfg, "num_envs": num_envs})
+
+
+@pytest.mark.parametrize(("job_name", "steps"), CASES)
+def test_vector_env_steps_like_the_carl_envs(job_name, steps):
+    single, vector = _pair(job_name, num_envs=6)
+    assert type(vector) in VECTOR_FAMILIES.values()
+    assert vector.single_observation_space == single.single_observation_space
+    assert vector.single_action_space == single.single_action_space
+    vector.action_space.seed(7)
+    obs_a, _ = single.reset(seed=123)
+    obs_b, _ = vector.reset(seed=123)
+    ends = 0
+    for t in range(steps):
+        np.testing.assert_array_equal(obs_a[CONTEXT], obs_b[CONTEXT], err_msg=f"step {t}")
+        np.testing.assert_allclose(obs_a[OBS], obs_b[OBS], atol=1e-6, err_msg=f"step {t}")
+        action = vector.action_space.sample()
+        obs_a, r_a, term_a, trunc_a, _ = single.step(action)
+        obs_b, r_b, term_b, trunc_b, _ = vector.step(action)
+        np.testing.assert_allclose(r_a, r_b, atol=1e-6, err_msg=f"step {t}")
+        np.testing.assert_array_equal(term_a, term_b, err_msg=f"step {t}")
+        np.testing.assert_array_equal(trunc_a, trunc_b, err_msg=f"step {t}")
+        ends += int(np.sum(term_a | trunc_a))
+    assert ends >= 6  # every sub-env finished an episode and was reset by the next step
+
+
+def test_an_unseeded_reset_continues_each_sub_envs_streams():
+    single, vector = _pair("dummy-cartpole", num_envs=3)
+    single.reset(seed=5)
+    vector.reset(seed=5)
+    a, _ = single.reset()
+    b, _ = vector.reset()
+    np.testing.assert_array_equal(a[CONTEXT], b[CONTEXT])
+    np.testing.assert_allclose(a[OBS], b[OBS], atol=1e-6)
+
+
+def test_families_without_a_vector_env_get_gymnasiums_sync_vector_env():
+    job = load_job(JOBS / "demo-toy.yaml")
+    cfg = env_config(family="toy", contexts=sample_contexts(job.contexts))
+    env = make_vector_env({**cfg, "num_envs": 2})
+    assert isinstance(env, gym.vector.SyncVectorEnv) and env.num_envs == 2
