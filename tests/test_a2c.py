@@ -58,6 +58,7 @@ def test_a2c_loss_is_the_textbook_loss(ray_local):
 def test_a2c_takes_one_step_per_batch_where_ppo_takes_many(ray_local):
     for name, passes in (("a2c", 1), ("ppo", 10)):
         _, _, config = _config(ray_local, name)
+        config.reporting(min_sample_timesteps_per_iteration=0)  # one training step per train()
         algo = config.build_algo()
         try:
             result = algo.train()

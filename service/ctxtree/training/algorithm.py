@@ -49,6 +49,7 @@ ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
 }
 MODULES = {"f0": F0Module, "f1": F1Module}
 EVALUATE_ONLY_ON_REQUEST = 10**9
+MIN_STEPS_PER_ITERATION = 1000
 
 
 class NoSamplesError(RuntimeError):
@@ -119,7 +120,13 @@ def build_algorithm_config(
             )
         )
         .debugging(seed=training.seed if seed is None else seed, log_level="ERROR")
-        .reporting(metrics_num_episodes_for_smoothing=20)
+        # An iteration (one progress row, one metrics reduction) spans at least this many
+        # env steps; A2C's 128-step updates then share one reduction instead of paying it
+        # each (the update rule is unchanged).
+        .reporting(
+            metrics_num_episodes_for_smoothing=20,
+            min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION,
+        )
     )
     _greedy_evaluation(cfg)
     _hyperparameters(cfg, resolve_hyperparameters(training, job.env.family), training.algorithm)
