@@ -29,9 +29,11 @@ DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
         "clip_param": 0.2,
         "vf_clip_param": NO_VF_CLIP,
     },
-    # A2C: small synchronous batches, many single steps (measured on dummy-cartpole: 30k steps
-    # reach 60-200 over 3 seeds, F0 and F1; 7e-4 / 500-step batches stayed near 35).
-    ("*", "a2c"): {"lr": 2e-3, "train_batch_size": 128, "grad_clip": 10.0},
+    # A2C: small synchronous batches, many single steps. Measured on dummy-cartpole at 30k
+    # steps, seeds 0-2, smoothed return (F1 / F0): lr 1e-3 gave 67, 105, 49 / 165, 169, 102;
+    # 2e-3 gave 38, 68, 56 / 68, 186, 143 (it overshoots late in training); 7e-4 with
+    # 500-step batches stayed near 35.
+    ("*", "a2c"): {"lr": 1e-3, "train_batch_size": 128, "grad_clip": 10.0},
     # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
     ("*", "appo"): {"lr": 2e-3, "lambda_": 1.0, "num_epochs": 1, "train_batch_size": 500},
     ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 64, "num_epochs": 6},
