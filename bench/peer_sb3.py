@@ -35,10 +35,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gymnasium as gym
 import numpy as np
 import torch
-from scipy import stats
 
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.experiments.statistics import interval_over_seeds
 from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import build_algorithm_config, train_policy
@@ -192,15 +192,6 @@ def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) 
     )
 
 
-def _interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95% t interval over seeds (NaN bounds with one seed)."""
-    x = np.asarray(values, dtype=np.float64)
-    if len(x) < 2:
-        return float(x.mean()), float("nan"), float("nan")
-    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-    return float(x.mean()), float(x.mean() - half), float(x.mean() + half)
-
-
 def summarise(runs: list[Run]) -> dict[str, dict[str, Any]]:
     """Per family/algorithm/learner: steps/s, start-up, return, paired difference to SB3."""
     out: dict[str, dict[str, Any]] = {}
@@ -224,7 +215,7 @@ def summarise(runs: list[Run]) -> dict[str, dict[str, Any]]:
                     for r in mine
                     if r.seed in sb3
                 ]
-                mean, low, high = _interval(diffs)
+                mean, low, high = interval_over_seeds(diffs)
                 entry |= {
                     "speed_ratio_vs_sb3_median": statistics.median(ratios),
                     "paired_diff_per_seed": diffs,

@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from ctxtree.config.experiment import METHODS
 from ctxtree.experiments.statistics import (
     Estimate,
     cluster_quality,
     composite_value,
+    interval_over_seeds,
     mean_se,
     paired_comparison,
     welch_from_estimates,
@@ -72,15 +72,6 @@ def load_experiment(run_dir: str) -> ExperimentData:
 
 def _ordered(methods) -> list[str]:
     return [m for m in METHODS if m in set(methods)]
-
-
-def _across_seeds(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95% t interval over seeds (NaN bounds with one seed)."""
-    x = np.asarray(values, dtype=np.float64)
-    if len(x) < 2:
-        return float(x.mean()), float("nan"), float("nan")
-    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-    return float(x.mean()), float(x.mean() - half), float(x.mean() + half)
 
 
 def paper_estimate(ep: pd.DataFrame, cl: pd.DataFrame) -> Estimate:
@@ -150,13 +141,13 @@ def summary_table(data: ExperimentData, split: str = "train") -> pd.DataFrame:
     budget = data.methods.groupby(["algorithm", "method"])[["env_steps", "wall_s"]].mean()
     rows = []
     for (algo, method), g in cells.groupby(["algorithm", "method"], sort=False):
-        value, low, high = _across_seeds(g["value"].tolist())
+        value, low, high = interval_over_seeds(g["value"].tolist())
         row = {"algorithm": algo, "method": method, "seeds": len(g), "value": value}
         row |= {"seed_low": low, "seed_high": high, "se": float(g["se"].mean())}
         row |= {"paper_value": float(g["paper_value"].mean())}
         row |= {"paper_se": float(g["paper_se"].mean())}
         if "diff" in g and g["diff"].notna().any():
-            diff, dlow, dhigh = _across_seeds(g["diff"].tolist())
+            diff, dlow, dhigh = interval_over_seeds(g["diff"].tolist())
             if len(g) == 1:
                 dlow, dhigh = float(g["diff_low"].iloc[0]), float(g["diff_high"].iloc[0])
             row |= {"diff": diff, "diff_low": dlow, "diff_high": dhigh}

@@ -66,6 +66,15 @@ class PairedComparison:
     ci_high: float
 
 
+def interval_over_seeds(values: Sequence[float]) -> tuple[float, float, float]:
+    """Mean and 95% t interval over seeds (n - 1 dof; NaN bounds with one seed)."""
+    x = np.asarray(values, dtype=np.float64)
+    if len(x) < 2:
+        return float(x.mean()), float("nan"), float("nan")
+    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
+    return float(x.mean()), float(x.mean() - half), float(x.mean() + half)
+
+
 def paired_comparison(
     a: ArrayLike, b: ArrayLike, *, seed: int = 0, resamples: int = 10_000
 ) -> PairedComparison:

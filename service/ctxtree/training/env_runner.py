@@ -18,6 +18,7 @@ actions go through RLlib's own loop.
 from __future__ import annotations
 
 import time
+import uuid
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -231,6 +232,4 @@ class BulkEnvRunner(SingleAgentEnvRunner):
 
 
 def _new_id() -> str:
-    import uuid
-
     return uuid.uuid4().hex
