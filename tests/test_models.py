@@ -16,12 +16,15 @@ from ctxtree.training.algorithm import module_spec
 from conftest import JOBS
 
 
-def _setup(job_name: str, architecture: str, *, inference_only: bool = False):
+def _setup(job_name: str, architecture: str, *, inference_only: bool = False, **model):
     job = load_job(JOBS / f"{job_name}.yaml")
     cs = sample_contexts(job.contexts)
     env = make_env(env_config(family=job.env.family, contexts=cs))
+    training = job.training.model_copy(
+        update={"model": job.training.model.model_copy(update=model)}
+    )
     spec = module_spec(
-        architecture=architecture, contexts=cs, training=job.training, family=job.env.family
+        architecture=architecture, contexts=cs, training=training, family=job.env.family
     )
     spec.observation_space, spec.action_space = env.observation_space, env.action_space
     spec.inference_only = inference_only
@@ -140,6 +143,32 @@ def test_actor_output_width_matches_the_action_distribution():
     out_d = discrete.forward_inference(_batch(env_d, n=4))[Columns.ACTION_DIST_INPUTS]
     out_b = box.forward_inference(_batch(env_b, n=4))[Columns.ACTION_DIST_INPUTS]
     assert out_d.shape == (4, 2) and out_b.shape == (4, 6)
+
+
+def test_a_free_log_std_is_one_learned_parameter_per_action_dimension():
+    free, env, _ = _setup("dummy-pendulum", "f1", action_std="free")
+    batch = _batch(env, n=16)
+    out = free.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
+    assert out.shape == (16, 2)
+    torch.testing.assert_close(out[:, 1], free.actor.log_std.expand(16))  # same for every state
+    dist = free.get_train_action_dist_cls().from_logits(out)
+    (-dist.logp(torch.zeros(16, 1)).mean()).backward()
+    assert free.actor.log_std.grad is not None and free.actor.log_std.grad.abs().item() > 0
+    state, _, _ = _setup("dummy-pendulum", "f1", action_std="state")
+    assert not hasattr(state.actor, "log_std")
+    out = state.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
+    assert out.shape == (16, 2) and out[:, 1].std() > 0  # an output of the MLP
+    discrete, _, _ = _setup("dummy-cartpole", "f1", action_std="free")
+    assert not hasattr(discrete.actor, "log_std")  # Discrete actions have no std
+
+
+def test_mode_switches_reach_every_submodule():
+    module, env, _ = _setup("dummy-pendulum", "f1")
+    for mode in (False, False, True, True, False):
+        module.train(mode)
+        assert all(m.training is mode for m in module.modules())
+    module.forward_exploration(_batch(env, n=2))  # RLlib: eval, forward, restore the mode
+    assert not any(m.training for m in module.modules())
 
 
 def test_f0_critic_reads_state_and_context():

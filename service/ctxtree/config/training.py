@@ -26,6 +26,9 @@ class ModelConfig(StrictSection):
     """q: size of the F1 embeddings phi_s(s) and phi_c(c)."""
     activation: Literal["tanh", "relu"] = "tanh"
     """Hidden activation."""
+    action_std: Literal["state", "free"] = "state"
+    """Box actions: the Gaussian's log-std an output of the actor ("state") or one learned
+    parameter per action dimension ("free", Stable-Baselines3's default)."""
 
 
 class Hyperparameters(StrictSection):

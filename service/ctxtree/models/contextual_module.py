@@ -32,7 +32,7 @@ from ray.rllib.utils.annotations import override
 
 from ctxtree.config.training import ModelConfig
 from ctxtree.envs.base import CONTEXT, OBS
-from ctxtree.models.networks import Standardize, mlp
+from ctxtree.models.networks import GaussianActor, Standardize, mlp
 
 torch.set_num_threads(1)  # one intra-op thread per process (also inside Ray workers)
 MODEL_DEFAULTS = ModelConfig()
@@ -55,19 +55,41 @@ class ContextualModule(TorchRLModule, ValueFunctionAPI, TargetNetworkAPI, Infere
         )
         scale = cfg.get("obs_scale")
         self.obs_norm = Standardize([0.0] * self.obs_dim, scale) if scale else torch.nn.Identity()
-        self.actor = mlp(
-            self.obs_dim + self.ctx_dim,
-            self.hidden,
-            self._action_dist_width(),
-            activation=self.activation,
-            out_gain=0.01,
-        )
+        self.actor = self._build_actor(cfg.get("action_std", MODEL_DEFAULTS.action_std))
         if not self.inference_only:
             self._build_critic()
+
+    @override(torch.nn.Module)
+    def train(self, mode: bool = True) -> ContextualModule:
+        """``nn.Module.train``, a no-op when this module last set itself to ``mode``.
+
+        RLlib switches the mode around every forward (eval per env step, train per
+        minibatch); the recursive switch over all submodules cost about 0.1 ms each time.
+        Switch submodules only through this module (nothing in ctxtree does otherwise).
+        """
+        if self.__dict__.get("_mode_set") is mode:
+            return self
+        super().train(mode)
+        self.__dict__["_mode_set"] = mode
+        return self
 
     def config_dict(self) -> dict[str, Any]:
         """``model_config`` as the dict :func:`ctxtree.training.algorithm.module_spec` built."""
         return dict(cast(dict[str, Any], self.model_config or {}))
+
+    def _build_actor(self, action_std: str) -> torch.nn.Module:
+        """The actor MLP; for Box actions with ``action_std="free"``, a Gaussian head whose
+        log-std is one parameter per action dimension rather than an output of the MLP."""
+        width = self._action_dist_width()
+        free = action_std == "free" and isinstance(self.action_space, gym.spaces.Box)
+        net = mlp(
+            self.obs_dim + self.ctx_dim,
+            self.hidden,
+            width // 2 if free else width,
+            activation=self.activation,
+            out_gain=0.01,
+        )
+        return GaussianActor(net) if free else net
 
     def _action_dist_width(self) -> int:
         """Width of ACTION_DIST_INPUTS: logits, or mean and log-std of a diagonal Gaussian."""

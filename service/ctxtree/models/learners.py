@@ -1,23 +1,50 @@
-"""ctxtree's RLlib learners: RLlib's own losses, with multi-tensor optimizer steps.
+"""ctxtree's RLlib learners: RLlib's PPO update, with less Python per minibatch.
 
-RLlib's ``TorchLearner`` builds a plain ``torch.optim.Adam``, which on the CPU updates each
-parameter tensor in its own small kernel calls; ``foreach=True`` updates them all in a few
-multi-tensor calls. Per-tensor gradient clipping (``grad_clip_by="norm"``) likewise takes one
-norm per tensor and a Python comparison each; here all norms come from one ``_foreach_norm``
-and the scaling from one ``_foreach_mul_``. The arithmetic is Adam's and RLlib's clip's.
+Measured on dummy-cartpole (F1, 128-row minibatches), RLlib's ``TorchLearner`` spent about
+4 ms per minibatch, of which forward, backward and the optimizer step were less than half.
+The rest, and what replaces it here (the arithmetic is unchanged):
+
+- a plain ``torch.optim.Adam`` updates each parameter tensor in its own kernel calls: here
+  ``foreach=True`` (a few multi-tensor calls);
+- per-tensor clipping (``grad_clip_by="norm"``) took one norm and one comparison per tensor:
+  here one ``_foreach_norm`` and one ``_foreach_mul_``;
+- ``apply_gradients`` checked every gradient tensor for nan/inf twice, one host sync each:
+  here one check over all of them (``torch_skip_nan_gradients`` turns RLlib's off; non-finite
+  gradients are still zeroed, as RLlib's default does);
+- slicing the ``SampleBatch`` per minibatch: here :class:`IndexedMinibatches`;
+- the loss statistics (kept with a window of one, i.e. only the last minibatch's survive the
+  reduction) and the off-policyness statistic were computed for every minibatch: here only
+  for the last one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import logging
+from collections.abc import Callable, Iterable
 from typing import Any, cast
 
 import torch
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+from ray.rllib.algorithms.ppo.ppo import (
+    LEARNER_RESULTS_KL_KEY,
+    LEARNER_RESULTS_VF_EXPLAINED_VAR_KEY,
+    LEARNER_RESULTS_VF_LOSS_UNCLIPPED_KEY,
+    PPOConfig,
+)
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.learner import ENTROPY_KEY, POLICY_LOSS_KEY, VF_LOSS_KEY, Learner
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
+from ray.rllib.core.rl_module.apis import ValueFunctionAPI
+from ray.rllib.evaluation.postprocessing import Postprocessing
 from ray.rllib.utils.annotations import override
+from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
+from ray.rllib.utils.torch_utils import explained_variance
+
+from ctxtree.models.minibatches import IndexedMinibatches
+
+logger = logging.getLogger(__name__)
 
 
 class ForeachAdamMixin:
@@ -54,14 +81,126 @@ def clip_gradients(
     return None
 
 
-class ForeachClipMixin:
-    """Gradient clipping through :func:`clip_gradients`."""
+def zero_non_finite(gradients: Iterable[torch.Tensor | None]) -> bool:
+    """Replace nan/inf entries of the gradients in place (RLlib's ``nan_to_num``); any found?
+
+    One norm per tensor in one call and one host sync for all: a tensor's norm is finite
+    exactly when its entries are (short of overflow, which is then treated the same way).
+    """
+    grads = [g for g in gradients if g is not None]
+    if not grads:
+        return False
+    finite = torch.isfinite(torch.stack(torch._foreach_norm(grads)))
+    if bool(finite.all()):
+        return False
+    for grad, ok in zip(grads, finite.tolist(), strict=True):
+        if not ok:
+            grad.nan_to_num_()
+    return True
+
+
+class LeanUpdateMixin:
+    """Per-minibatch bookkeeping of RLlib's update loop cut to what changes the result.
+
+    Needs ``torch_skip_nan_gradients=True`` in the config (set by
+    :func:`ctxtree.training.algorithm.build_algorithm_config`): the nan/inf check is here.
+    """
+
+    _minibatches: IndexedMinibatches | None = None
+
+    @override(Learner)
+    def _create_iterator_if_necessary(self, **kwargs: Any) -> Iterable | None:
+        batches = cast(Any, super())._create_iterator_if_necessary(**kwargs)
+        self._minibatches = None
+        if isinstance(batches, MiniBatchCyclicIterator):
+            self._minibatches = IndexedMinibatches.replacing(batches)
+        return self._minibatches or batches
+
+    def records_minibatch_metrics(self) -> bool:
+        """Whether this minibatch's window-of-one statistics survive (the last one's do)."""
+        return self._minibatches is None or self._minibatches.on_last
+
+    @override(TorchLearner)
+    def _compute_off_policyness(self, batch: dict[str, Any]) -> None:
+        if self.records_minibatch_metrics():
+            cast(Any, super())._compute_off_policyness(batch)
 
     @staticmethod
     @override(TorchLearner)
     def _get_clip_function() -> Callable:
         return clip_gradients
 
+    @override(Learner)
+    def postprocess_gradients(self, gradients_dict: dict[Any, Any]) -> dict[Any, Any]:
+        gradients = cast(Any, super()).postprocess_gradients(gradients_dict)
+        if zero_non_finite(gradients.values()):
+            logger.warning("Gradients contain nan/inf values: set to zero (RLlib's default).")
+        return cast(dict[Any, Any], gradients)
 
-class PPOLearner(ForeachAdamMixin, ForeachClipMixin, PPOTorchLearner):
-    """RLlib's PPO learner with the foreach Adam."""
+
+class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, PPOTorchLearner):
+    """RLlib's PPO learner: the same update, less overhead (module docstring)."""
+
+    @override(PPOTorchLearner)
+    def compute_loss_for_module(
+        self, *, module_id: str, config: AlgorithmConfig, batch: dict[str, Any], fwd_out: dict
+    ) -> torch.Tensor:
+        """RLlib's PPO loss (clipped surrogate, squared value error, entropy bonus).
+
+        The terms of ``PPOTorchLearner.compute_loss_for_module`` without the KL term (ctxtree
+        never uses it; with it RLlib's own loss runs); the loss mask (the learner connector's
+        bootstrap rows) is a weighted mean rather than boolean indexing, which syncs per
+        mean; the statistics are computed for the last minibatch only.
+        """
+        config = cast(PPOConfig, config)
+        if config.use_kl_loss:
+            return cast(
+                torch.Tensor,
+                super().compute_loss_for_module(
+                    module_id=module_id, config=config, batch=batch, fwd_out=fwd_out
+                ),
+            )
+        mean = _masked_mean(batch.get(Columns.LOSS_MASK))
+        module = self.module[module_id].unwrapped()
+        dist = module.get_train_action_dist_cls()
+        curr = dist.from_logits(fwd_out[Columns.ACTION_DIST_INPUTS])
+        ratio = torch.exp(curr.logp(batch[Columns.ACTIONS]) - batch[Columns.ACTION_LOGP])
+        advantages = batch[Postprocessing.ADVANTAGES]
+        surrogate = torch.min(
+            advantages * ratio,
+            advantages * torch.clamp(ratio, 1 - config.clip_param, 1 + config.clip_param),
+        )
+        values = cast(ValueFunctionAPI, module).compute_values(
+            batch, embeddings=fwd_out.get(Columns.EMBEDDINGS)
+        )
+        targets = batch[Postprocessing.VALUE_TARGETS]
+        vf_loss = torch.pow(values - targets, 2.0)
+        vf_loss_clipped = torch.clamp(vf_loss, 0, config.vf_clip_param)
+        per_row = -surrogate + config.vf_loss_coeff * vf_loss_clipped
+        coeff = self.entropy_coeff_schedulers_per_module[module_id].get_current_value()
+        record = self.records_minibatch_metrics()
+        entropy = curr.entropy() if coeff or record else None
+        if coeff:
+            per_row = per_row - coeff * cast(torch.Tensor, entropy)
+        if record:
+            self.metrics.log_dict(
+                {
+                    POLICY_LOSS_KEY: -mean(surrogate),
+                    VF_LOSS_KEY: mean(vf_loss_clipped),
+                    LEARNER_RESULTS_VF_LOSS_UNCLIPPED_KEY: mean(vf_loss),
+                    LEARNER_RESULTS_VF_EXPLAINED_VAR_KEY: explained_variance(targets, values),
+                    ENTROPY_KEY: mean(cast(torch.Tensor, entropy)),
+                    LEARNER_RESULTS_KL_KEY: torch.tensor(0.0),
+                },
+                key=module_id,
+                window=1,
+            )
+        return mean(per_row)
+
+
+def _masked_mean(mask: torch.Tensor | None) -> Callable[[torch.Tensor], torch.Tensor]:
+    """The mean over the rows ``mask`` keeps (all rows without a mask), without a sync."""
+    if mask is None:
+        return torch.mean
+    kept = mask.sum()
+    return lambda x: torch.where(mask, x, torch.zeros_like(x)).sum() / kept

@@ -32,6 +32,26 @@ def mlp(in_dim: int, hidden: list[int], out_dim: int, *, activation: str, out_ga
     return nn.Sequential(*layers)
 
 
+class GaussianActor(nn.Sequential):
+    """An MLP for the mean of a diagonal Gaussian and a state-independent log-std parameter.
+
+    Its output is ``concat(mean, log_std)``, the layout of RLlib's ``TorchDiagGaussian``
+    inputs. As in Stable-Baselines3's default: exploration noise is learned per action
+    dimension but does not vary with the state (log-std starts at ``log_std_init``). The
+    layers keep ``nn.Sequential``'s state-dict keys (``0.weight``, ...) plus ``log_std``.
+    """
+
+    def __init__(self, mean: nn.Sequential, log_std_init: float = 0.0) -> None:
+        super().__init__(*mean)
+        out = mean[-1]
+        assert isinstance(out, nn.Linear)
+        self.log_std = nn.Parameter(torch.full((out.out_features,), log_std_init))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        mean = super().forward(x)
+        return torch.cat([mean, self.log_std.expand_as(mean)], dim=-1)
+
+
 class Standardize(nn.Module):
     """``(x - mean) / std`` with statistics fixed at construction and saved in the state dict.
 

@@ -67,6 +67,7 @@ def module_spec(
             "hidden": list(training.model.hidden),
             "activation": training.model.activation,
             "embedding_dim": training.model.embedding_dim,
+            "action_std": training.model.action_std,
             "context_mean": observed.mean(axis=0).tolist(),
             "context_std": observed.std(axis=0).tolist(),
             "obs_scale": OBS_SCALE.get(family),
@@ -163,6 +164,8 @@ def _hyperparameters(cfg: AlgorithmConfig, hyper: ResolvedHyperparameters, algo:
     if algo in ("ppo", "a2c"):
         if algo == "ppo":
             cfg.learners(learner_class=PPOLearner)
+        # ctxtree's PPO and A2C learners check all gradients for nan/inf in one call
+        cfg.framework(torch_skip_nan_gradients=True)
         cast(PPOConfig, cfg).training(
             lambda_=hyper.lambda_,
             entropy_coeff=hyper.entropy_coeff,

@@ -83,6 +83,9 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             )
         if force_reset or self._needs_initial_reset or not hasattr(self, "_bulk_obs"):
             self._bulk_reset()
+        # Left in eval mode, RLlib's per-step forward_exploration (eval, forward, restore the
+        # mode) switches nothing (ContextualModule.train skips a switch to the current mode).
+        cast(torch.nn.Module, self.module).eval()
         chunk, ts = self._bulk_steps(num_timesteps, explore)
         episodes, done = self._episodes(chunk)
         self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=ts)
