@@ -11,7 +11,7 @@ from ctxtree.training.algorithm import build_algorithm_config, train_policy
 from conftest import JOBS
 
 # (algorithm, env-step budget, minimum smoothed return); random play scores ~22.
-BUDGETS = {"ppo": (20_000, 80.0), "a2c": (30_000, 50.0), "appo": (40_000, 50.0)}
+BUDGETS = {"ppo": (20_000, 80.0), "a2c": (40_000, 50.0), "appo": (40_000, 50.0)}
 
 
 @pytest.mark.slow

@@ -71,8 +71,9 @@ class TrainingConfig(StrictSection):
     """Training seed (RLlib config.debugging(seed=...)); see README for what still varies."""
     num_env_runners: int = Field(default=0, ge=0)
     """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
-    num_envs_per_env_runner: int = Field(default=4, ge=1)
-    """Vectorised env copies per runner (each seeded differently)."""
+    num_envs_per_env_runner: int | None = Field(default=None, ge=1)
+    """Vectorised env copies per runner (each seeded differently); default: ctxtree's
+    defaults table per family and algorithm (``ctxtree.training.defaults``)."""
     architecture: Architecture = "f1"
     """Critic architecture: f1 = phi_s(s)^T phi_c(c) (Algorithm 1), f0 = MLP on concat."""
     model: ModelConfig = ModelConfig()

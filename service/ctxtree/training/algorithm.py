@@ -93,6 +93,7 @@ def build_algorithm_config(
     training = job.training
     if algorithm is not None:
         training = training.model_copy(update={"algorithm": algorithm})
+    hyper = resolve_hyperparameters(training, job.env.family)
     cfg = ALGORITHM_CONFIGS[training.algorithm]()
     cfg = (
         cfg.environment(
@@ -105,7 +106,7 @@ def build_algorithm_config(
         )
         .env_runners(
             num_env_runners=training.num_env_runners,
-            num_envs_per_env_runner=training.num_envs_per_env_runner,
+            num_envs_per_env_runner=hyper.num_envs_per_env_runner,
             rollout_fragment_length="auto",
             # the env creator builds the vector env itself (numpy for the classic families)
             gym_env_vectorize_mode="vector_entry_point",
@@ -130,7 +131,7 @@ def build_algorithm_config(
         )
     )
     _greedy_evaluation(cfg)
-    _hyperparameters(cfg, resolve_hyperparameters(training, job.env.family), training.algorithm)
+    _hyperparameters(cfg, hyper, training.algorithm)
     return cfg
 
 

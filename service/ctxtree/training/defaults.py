@@ -16,27 +16,47 @@ from ctxtree.config.training import Hyperparameters, TrainingConfig
 NO_VF_CLIP = 1e6
 
 DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
+    # 16 env copies and 256-row minibatches: measured 2026-12-15 (F1, seed 0, 100-episode
+    # paired evaluation; steps/s on a loaded 2-CPU machine) against 4 copies and 128 rows:
+    # dummy-cartpole 40k 3198 vs 1895 steps/s, return 199.7 vs 200.0; dummy-acrobot 100k
+    # 2644 vs 1327 steps/s, -129.3 vs -131.5 (seed 1: -128.5 vs -131.4). Per-call costs
+    # (one forward per vector step, ~3 ms of update per minibatch) are shared by more rows.
     ("*", "*"): {
         "lr": 3e-4,
         "gamma": 0.99,
         "lambda_": 0.95,
         "train_batch_size": 2000,
-        "minibatch_size": 128,
+        "minibatch_size": 256,
         "num_epochs": 10,
         "entropy_coeff": 0.0,
         "vf_loss_coeff": 0.5,
         "grad_clip": 0.5,
         "clip_param": 0.2,
         "vf_clip_param": NO_VF_CLIP,
+        "num_envs_per_env_runner": 16,
     },
-    # A2C: small synchronous batches, many single steps. Measured on dummy-cartpole at 30k
-    # steps, seeds 0-2, smoothed return (F1 / F0): lr 1e-3 gave 67, 105, 49 / 165, 169, 102;
-    # 2e-3 gave 38, 68, 56 / 68, 186, 143 (it overshoots late in training); 7e-4 with
-    # 500-step batches stayed near 35.
-    ("*", "a2c"): {"lr": 1e-3, "train_batch_size": 128, "grad_clip": 10.0},
+    # A2C: one gradient step per batch. 16 copies and 256-step batches at lr 2e-3 (16 steps
+    # per copy) against the earlier 4 copies, 128 steps, lr 1e-3, seeds 0/1: dummy-cartpole
+    # 40k 4038/5607 vs 2284/2576 steps/s, return 164.7/110.1 vs 137.6/109.2; dummy-acrobot
+    # 100k -136.2/-140.6 vs -135.0/-135.2. 512-step batches at lr 3e-3 ran 1.5x faster
+    # again but learned too late (cartpole 30k: 42-50 where 256 steps reached 42-123).
+    ("*", "a2c"): {"lr": 2e-3, "train_batch_size": 256, "grad_clip": 10.0},
     # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
-    ("*", "appo"): {"lr": 2e-3, "lambda_": 1.0, "num_epochs": 1, "train_batch_size": 500},
-    ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 64, "num_epochs": 6},
+    # 4 env copies as when this was measured (with 16, cartpole 40k reached 48.6).
+    ("*", "appo"): {
+        "lr": 2e-3,
+        "lambda_": 1.0,
+        "num_epochs": 1,
+        "train_batch_size": 500,
+        "num_envs_per_env_runner": 4,
+    },
+    # CartPole PPO at lr 1e-3 (rl-zoo's): 200/200 at 40k, seeds 0/1, where 3e-4 gave 200/187.
+    ("cartpole", "ppo"): {"lr": 1e-3},
+    # Pendulum, 200k steps: 16 copies with 128-row minibatches 3256 steps/s, -1007, against
+    # 4 copies and 64 rows 1200 steps/s, -1040.
+    ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 128, "num_epochs": 6},
+    # A2C on Pendulum got worse with more copies and larger batches (-1683 to -1755 vs -1502).
+    ("pendulum", "a2c"): {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
     ("toy", "*"): {"gamma": 0.9, "train_batch_size": 1000},
     ("asset_allocation", "*"): {"gamma": 1.0, "lambda_": 1.0},
 }
@@ -64,6 +84,7 @@ class ResolvedHyperparameters:
     grad_clip: float
     clip_param: float
     vf_clip_param: float
+    num_envs_per_env_runner: int
 
 
 def resolve_hyperparameters(training: TrainingConfig, family: str) -> ResolvedHyperparameters:
@@ -87,9 +108,11 @@ def resolve_hyperparameters(training: TrainingConfig, family: str) -> ResolvedHy
                 )
     for section in (training.common, override):
         merged.update({k: v for k, v in section.model_dump().items() if v is not None})
+    if training.num_envs_per_env_runner is not None:
+        merged["num_envs_per_env_runner"] = training.num_envs_per_env_runner
     if algo == "a2c":
         merged.update(num_epochs=1, minibatch_size=None)
-    ints = {"train_batch_size", "num_epochs", "minibatch_size"}
+    ints = {"train_batch_size", "num_epochs", "minibatch_size", "num_envs_per_env_runner"}
     values = {
         f.name: (
             int(merged[f.name]) if f.name in ints and merged[f.name] is not None else merged[f.name]

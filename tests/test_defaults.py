@@ -1,0 +1,40 @@
+"""ctxtree's hyperparameter defaults: most general first, the job's own values last."""
+
+from __future__ import annotations
+
+import pytest
+
+from ctxtree.config import ConfigError
+from ctxtree.config.training import Hyperparameters, TrainingConfig
+from ctxtree.training.defaults import DEFAULTS, resolve_hyperparameters
+
+
+def test_family_and_algorithm_entries_override_the_general_ones():
+    ppo = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "cartpole")
+    assert ppo.minibatch_size == DEFAULTS[("*", "*")]["minibatch_size"]
+    assert ppo.num_envs_per_env_runner == DEFAULTS[("*", "*")]["num_envs_per_env_runner"]
+    pendulum = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "pendulum")
+    assert pendulum.minibatch_size == DEFAULTS[("pendulum", "*")]["minibatch_size"]
+    a2c = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "cartpole")
+    assert a2c.lr == DEFAULTS[("*", "a2c")]["lr"] and a2c.minibatch_size is None
+    assert a2c.num_epochs == 1
+    a2c_pendulum = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "pendulum")
+    assert a2c_pendulum.num_envs_per_env_runner == 4  # (pendulum, a2c) beats (*, *)
+    assert a2c_pendulum.gamma == DEFAULTS[("pendulum", "*")]["gamma"]
+
+
+def test_the_jobs_values_win():
+    training = TrainingConfig(
+        algorithm="ppo",
+        num_envs_per_env_runner=3,
+        common=Hyperparameters(lr=1e-2, minibatch_size=100),
+        ppo=Hyperparameters(minibatch_size=50),
+    )
+    hyper = resolve_hyperparameters(training, "pendulum")
+    assert (hyper.num_envs_per_env_runner, hyper.lr, hyper.minibatch_size) == (3, 1e-2, 50)
+
+
+def test_a2c_refuses_epochs_and_minibatches_in_the_job():
+    training = TrainingConfig(algorithm="a2c", a2c=Hyperparameters(num_epochs=4))
+    with pytest.raises(ConfigError, match=r"training\.a2c\.num_epochs"):
+        resolve_hyperparameters(training, "cartpole")
