@@ -12,7 +12,8 @@ each algorithm (PPO, A2C), interleaved in one run:
   set (``paired_episode_set``, 400 episodes, greedy) on the CARL envs.
 
 Recorded per family and algorithm: end-to-end env steps/s of training (sampling + learning,
-start-up excluded), start-up seconds (building the model/algorithm and evaluating it), the
+start-up excluded), start-up seconds (building the model/algorithm and evaluating it), what
+one ctxtree policy costs outside training in a fresh process (as each Tune trial is), the
 greedy return of each, the paired difference ctxtree - SB3 per seed and its 95% t interval
 over seeds. Writes ``bench/results/peer_sb3.json``.
 
@@ -34,6 +35,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import gymnasium as gym
 import numpy as np
+import ray
 import torch
 
 from ctxtree.envs import env_config, make_env
@@ -192,6 +194,40 @@ def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) 
     )
 
 
+@ray.remote(num_cpus=1, max_calls=1)  # a fresh worker process per call, as a Tune trial
+def _cold_policy(job_path: str) -> dict[str, float]:
+    """Build, checkpoint and stop one policy in a fresh process: what a tree node pays."""
+    import tempfile
+
+    from ctxtree.training.algorithm import build_algorithm_config as build
+
+    job = load_job(job_path)
+    contexts = sample_contexts(job.contexts)
+    start = time.perf_counter()
+    algo = build(job=job, contexts=contexts).build_algo()
+    built = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        algo.save_to_path(tmp)
+    saved = time.perf_counter()
+    algo.stop()
+    return {"build_s": built - start, "checkpoint_s": saved - built}
+
+
+def cold_start(family: str, repeats: int = 3) -> dict[str, float]:
+    """Median seconds a fresh process spends on one policy outside training.
+
+    ``process_s`` is the whole call from the driver (worker start-up, imports of torch and
+    RLlib, deserialising the job, building, checkpointing, stopping); ``build_s`` and
+    ``checkpoint_s`` its parts measured inside.
+    """
+    rows = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        parts = ray.get(_cold_policy.remote(str(JOBS / f"dummy-{family}.yaml")))
+        rows.append(parts | {"process_s": time.perf_counter() - start})
+    return {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+
+
 def summarise(runs: list[Run]) -> dict[str, dict[str, Any]]:
     """Per family/algorithm/learner: steps/s, start-up, return, paired difference to SB3."""
     out: dict[str, dict[str, Any]] = {}
@@ -254,6 +290,8 @@ def main() -> None:
                         flush=True,
                     )
     summary = summarise(runs)
+    cold = {family: cold_start(family) for family in args.families}
+    print("fresh-process overhead per policy:", cold, flush=True)
     ppo_f1 = [summary[f"{f}/ppo"]["ctxtree-f1"] for f in args.families if f"{f}/ppo" in summary]
     worst_speed = min(e["speed_ratio_vs_sb3_median"] for e in ppo_f1)
     speed_ok = all(
@@ -285,6 +323,7 @@ def main() -> None:
             "speed_target_met": speed_ok,
             "return_target_met": return_ok,
             "summary": summary,
+            "cold_start_per_policy": cold,
             "runs": [asdict(r) | {"returns": float(np.mean(r.returns))} for r in runs],
         },
     )

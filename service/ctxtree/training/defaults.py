@@ -57,7 +57,15 @@ DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
     ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 128, "num_epochs": 6},
     # A2C on Pendulum got worse with more copies and larger batches (-1683 to -1755 vs -1502).
     ("pendulum", "a2c"): {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
-    ("toy", "*"): {"gamma": 0.9, "train_batch_size": 1000},
+    # The Figure 2 toy keeps 4 copies and 128-row minibatches: its embedding tests (ARI >= 0.9
+    # at 1-2k steps per node) were calibrated there; 256 rows halve its gradient steps (ARI
+    # fell to 0.74 and a tree split three ways instead of two).
+    ("toy", "*"): {
+        "gamma": 0.9,
+        "train_batch_size": 1000,
+        "minibatch_size": 128,
+        "num_envs_per_env_runner": 4,
+    },
     ("asset_allocation", "*"): {"gamma": 1.0, "lambda_": 1.0},
 }
 OBS_SCALE: dict[str, list[float]] = {
