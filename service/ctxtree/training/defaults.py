@@ -52,6 +52,10 @@ DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
     },
     # CartPole PPO at lr 1e-3 (rl-zoo's): 200/200 at 40k, seeds 0/1, where 3e-4 gave 200/187.
     ("cartpole", "ppo"): {"lr": 1e-3},
+    # Acrobot PPO, 100k steps, seeds 0/1 (bench/defaults_sweep.py): 512-row minibatches at
+    # lr 1e-3 ran 4670/5480 steps/s to -136.3/-130.5 (F1), where 256 rows at 3e-4 reached
+    # -129.3/-128.5 at about 0.7x the speed; F0 got -200/-141 (-200/-173 with 256 rows).
+    ("acrobot", "ppo"): {"minibatch_size": 512, "lr": 1e-3},
     # Pendulum, 200k steps: 16 copies with 128-row minibatches 3256 steps/s, -1007, against
     # 4 copies and 64 rows 1200 steps/s, -1040.
     ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 128, "num_epochs": 6},

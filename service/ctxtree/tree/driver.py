@@ -207,6 +207,9 @@ def _tuner(
     return tune.Tuner(
         trainable,
         param_space={"node_id": tune.grid_search([n.node_id for n in level])},
+        # A trial's process is kept for the level's next trial: torch, RLlib and RLlib's
+        # seeding imports (5-8 s of a fresh process) are paid once per CPU, not per node.
+        tune_config=tune.TuneConfig(reuse_actors=True),
         run_config=tune.RunConfig(
             name=name,
             storage_path=storage,
