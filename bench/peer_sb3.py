@@ -269,6 +269,7 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=1.0, help="budget multiplier")
     parser.add_argument("--families", nargs="+", default=list(BUDGETS))
     parser.add_argument("--algorithms", nargs="+", default=["ppo", "a2c"])
+    parser.add_argument("--name", default="peer_sb3", help="result file bench/results/NAME.json")
     args = parser.parse_args()
     start_ray()
     settings = {f: Setting(f, args.scale) for f in args.families}
@@ -308,7 +309,7 @@ def main() -> None:
         if k != "sb3"
     )
     write_result(
-        name="peer_sb3",
+        name=args.name,
         metric="ctxtree PPO (F1) end-to-end env steps/s over SB3 PPO's, worst family (median "
         "over seeds); pass also needs every ctxtree variant >= 1.5x and its paired return "
         "difference's 95% interval over seeds not below 0",

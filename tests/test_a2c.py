@@ -66,7 +66,9 @@ def test_a2c_takes_one_step_per_batch_where_ppo_takes_many(ray_local):
             batch = result["learners"]["__all_modules__"][
                 "learner_connector_sum_episodes_length_out"
             ]
-            assert trained_steps_of(result) == pytest.approx(passes * batch, rel=0.01), name
+            # PPO trains ceil(epochs * batch / minibatch) whole minibatches (RLlib's cyclic
+            # plan), up to one minibatch (512 rows on CartPole) more than epochs * batch
+            assert trained_steps_of(result) == pytest.approx(passes * batch, rel=0.03), name
         finally:
             algo.stop()
     assert isinstance(_config(ray_local)[2].build_algo(), A2C)

@@ -10,9 +10,11 @@ from ctxtree.training.defaults import DEFAULTS, resolve_hyperparameters
 
 
 def test_family_and_algorithm_entries_override_the_general_ones():
-    ppo = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "cartpole")
+    ppo = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "asset_allocation")
     assert ppo.minibatch_size == DEFAULTS[("*", "*")]["minibatch_size"]
     assert ppo.num_envs_per_env_runner == DEFAULTS[("*", "*")]["num_envs_per_env_runner"]
+    cartpole = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "cartpole")
+    assert cartpole.minibatch_size == DEFAULTS[("cartpole", "ppo")]["minibatch_size"]
     pendulum = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "pendulum")
     assert pendulum.minibatch_size == DEFAULTS[("pendulum", "*")]["minibatch_size"]
     a2c = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "cartpole")

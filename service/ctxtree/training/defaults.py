@@ -50,8 +50,10 @@ DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
         "train_batch_size": 500,
         "num_envs_per_env_runner": 4,
     },
-    # CartPole PPO at lr 1e-3 (rl-zoo's): 200/200 at 40k, seeds 0/1, where 3e-4 gave 200/187.
-    ("cartpole", "ppo"): {"lr": 1e-3},
+    # CartPole PPO at lr 1e-3 (rl-zoo's): 200/200 at 40k, seeds 0/1, where 3e-4 gave 200/187;
+    # 512-row minibatches then 1.45x faster at 200.0/200.0/199.7 over seeds 0-2 (256 rows:
+    # 200.0 x3; bench/results/defaults_sweep_cartpole_ppo.json).
+    ("cartpole", "ppo"): {"lr": 1e-3, "minibatch_size": 512},
     # Acrobot PPO, 100k steps, seeds 0/1 (bench/defaults_sweep.py): 512-row minibatches at
     # lr 1e-3 ran 4670/5480 steps/s to -136.3/-130.5 (F1), where 256 rows at 3e-4 reached
     # -129.3/-128.5 at about 0.7x the speed; F0 got -200/-141 (-200/-173 with 256 rows).
