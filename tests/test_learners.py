@@ -123,7 +123,7 @@ def test_indexed_minibatches_follow_rllibs_plan(rows, size, epochs):
     assert order[:rows] != list(range(rows)) or rows < size
 
 
-def test_indexed_minibatches_flag_only_the_last(ray_local):
+def test_indexed_minibatches_flag_only_the_last():
     cyclic = MiniBatchCyclicIterator(_batch(100), num_epochs=3, minibatch_size=32)
     ours = IndexedMinibatches.replacing(cyclic)
     flags = [ours.on_last for _ in ours]
