@@ -29,3 +29,9 @@ contexts:
 training:
   algorithm: ppo
   env_steps: 8000
+# The toy's best action (the larger x_a) does not depend on the context, so no split can
+# pay: with tree.prune on (the default) the root's split would be undone, the root being as
+# good on each cluster as its children (tests/test_prune.py). Off here, to show Figure 2's
+# clustering.
+tree:
+  prune: false

@@ -29,8 +29,11 @@ contexts:
 training:
   algorithm: ppo
   env_steps: 8000
+# prune off: the toy's best action does not depend on the context, so the split would be
+# undone (see jobs/demo-toy.yaml); this job shows Figure 2's clustering and the comparison.
 tree:
   max_depth: 1
+  prune: false
 experiment:
   seeds: [0]
   episodes: 200

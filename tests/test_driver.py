@@ -28,7 +28,7 @@ from conftest import JOBS
 def _toy_job(tmp_path: Path, **tree) -> Path:
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 6000
-    data["tree"] = {"max_depth": 2, **tree}
+    data["tree"] = {"max_depth": 2, "prune": False, **tree}
     path = tmp_path / "toy.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

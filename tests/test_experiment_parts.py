@@ -9,6 +9,7 @@ from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 from ctxtree.config import ConfigError
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.experiments.protocols import paper_episodes
 from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, methods_of
 from ctxtree.experiments.statistics import cluster_quality
@@ -69,7 +70,19 @@ def test_methods_algorithms_and_seeds_make_the_cells():
     assert [c.name for c in cells_of(job)] == [
         f"{a}-seed{s}" for a in ("ppo", "a2c") for s in (0, 1, 2)
     ]
-    assert methods_of(job) == ["algo1", "base", "direct", "oracle", "base_fair"]
+    assert methods_of(job) == [
+        "algo1",
+        "base",
+        "base-f1",
+        "direct",
+        "direct-f1",
+        "oracle",
+        "oracle-f1",
+        "base_fair",
+        "base_fair-f1",
+    ]
+    one_critic = _with_experiment(methods=["algo1", "base"], baseline_architecture="f1")
+    assert methods_of(parse_job(one_critic)) == ["algo1", "base-f1"]
     cj = cell_job(job, cells_of(job)[4])
     assert (cj.training.algorithm, cj.training.seed) == ("a2c", 1)
     no_groups = job_dict(n=20)
@@ -95,7 +108,9 @@ def test_held_out_contexts_are_a_fresh_draw_with_the_same_groups():
         ({"episodes": 1}, "experiment.episodes"),
         ({"n_mc": 0}, "experiment.n_mc"),
         ({"bogus": 1}, "experiment.bogus"),
-        ({"baseline_architecture": "f2"}, "experiment.baseline_architecture"),
+        ({"baseline_architecture": "f2"}, "experiment.baseline_architecture[0]"),
+        ({"baseline_architecture": ["f0", "f0"]}, "experiment.baseline_architecture"),
+        ({"baseline_architecture": []}, "experiment.baseline_architecture"),
     ],
 )
 def test_bad_experiment_settings_name_the_field(experiment, field):
@@ -117,6 +132,21 @@ def test_overrides_set_nested_fields_and_refuse_bad_items(tmp_path):
     )
     assert job.training.env_steps == 1234 and job.experiment.seeds == [1, 2]
     assert node_budget(job, 10) == round(1234 * 10 / 40) and node_budget(job) == 1234
+    floored = load_job(
+        JOBS / "demo-toy.yaml",
+        overrides=[
+            "training.env_steps=1000",
+            "tree.budget=proportional",
+            "tree.min_node_steps=400",
+        ],
+    )
+    assert [node_budget(floored, n) for n in (4, 20, 40)] == [400, 500, 1000]
+    with pytest.raises(ConfigError) as err:
+        load_job(
+            JOBS / "demo-toy.yaml",
+            overrides=["training.env_steps=1000", "tree.min_node_steps=1001"],
+        )
+    assert err.value.path == "tree.min_node_steps"
     for bad, path in [("nokey", "--set"), ("=3", "--set"), ("name.x=1", "name")]:
         with pytest.raises(ConfigError) as err:
             load_job(JOBS / "demo-toy.yaml", overrides=[bad])
@@ -124,3 +154,19 @@ def test_overrides_set_nested_fields_and_refuse_bad_items(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_job(JOBS / "demo-toy.yaml", overrides=["training.env_steps=-5"])
     assert err.value.path == "training.env_steps"
+
+
+def test_method_names_carry_the_critic_and_sort_as_tables_list_them():
+    assert MethodName.parse("base_fair-f1") == MethodName("base_fair", "f1")
+    assert MethodName.parse("algo1").critic == "f1"
+    assert MethodName.of("base", "f0").name == "base"
+    assert label("oracle-f1") == "oracle composite with F1 critic"
+    assert ordered(["base_fair", "base-f1", "algo1", "base", "oracle-f1"]) == [
+        "algo1",
+        "base",
+        "base-f1",
+        "oracle-f1",
+        "base_fair",
+    ]
+    with pytest.raises(ValueError, match="not a method name"):
+        MethodName.parse("base-f2")

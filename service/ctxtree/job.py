@@ -9,7 +9,7 @@ import yaml
 from pydantic import ValidationError
 
 from ctxtree.config import ConfigError, JobConfig, first_error, reject_non_finite
-from ctxtree.config.checks import check_experiment
+from ctxtree.config.checks import check_budget, check_experiment
 from ctxtree.envs.contexts import check_contexts
 
 
@@ -27,6 +27,7 @@ def parse_job(data: Any) -> JobConfig:
     except ValidationError as err:
         raise first_error(err) from None
     check_contexts(job)
+    check_budget(job)
     check_experiment(job)
     return job
 

@@ -56,3 +56,12 @@ def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
             log_to_driver=False,
         )
     return "local"
+
+
+def on_this_node(fn, *, num_cpus: int = 1):
+    """``fn`` as a Ray task pinned to the driver's node (which reads the run's checkpoints)."""
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
+    return ray.remote(num_cpus=num_cpus)(fn).options(scheduling_strategy=here)

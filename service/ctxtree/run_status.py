@@ -128,7 +128,10 @@ def render_status(run_dir: str, *, as_json: bool = False) -> str:
             f"{r.node_id:<{width}}{r.status:<10}{r.contexts:>9}{r.env_steps:>11}{best:>13}"
             f"  {r.detail}"
         )
-    counts = {s: sum(r.status == s for r in rows) for s in ("done", "running", "pending", "failed")}
+    counts = {
+        s: sum(r.status == s for r in rows)
+        for s in ("done", "running", "pending", "failed", "pruned")
+    }
     lines.append(
         ", ".join(f"{v} {k}" for k, v in counts.items())
         + f"; {sum(r.env_steps for r in rows)} env steps so far"

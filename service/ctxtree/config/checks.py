@@ -24,6 +24,17 @@ def check_tree(job: JobConfig) -> None:
         )
 
 
+def check_budget(job: JobConfig) -> None:
+    """``tree.min_node_steps`` must not exceed the per-node budget it is a floor under."""
+    full = job.tree.env_steps or job.training.env_steps
+    if job.tree.min_node_steps > full:
+        raise ConfigError(
+            "tree.min_node_steps",
+            job.tree.min_node_steps,
+            f"exceeds the per-node budget of {full} env steps",
+        )
+
+
 def check_experiment(job: JobConfig) -> None:
     """The experiment's methods must be runnable on the job (oracle needs true groups)."""
     exp = job.experiment

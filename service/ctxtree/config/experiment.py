@@ -13,6 +13,8 @@ from ctxtree.config.training import Algorithm, Architecture
 Method = Literal["algo1", "base", "direct", "oracle", "base_fair"]
 METHODS: tuple[str, ...] = get_args(Method)
 """Every method, in the order tables list them."""
+BASELINE_CRITICS: tuple[Architecture, ...] = ("f0", "f1")
+"""The baselines' critics by default: the paper's F0 and Algorithm 1's F1."""
 
 
 def _unique(values: list, what: str) -> list:
@@ -25,9 +27,10 @@ class ExperimentConfig(StrictSection):
     """A comparison of methods (Section V): every method for every algorithm and seed."""
 
     methods: list[Method] | None = Field(default=None, min_length=1)
-    """algo1 (the tree), base (one F0 policy), direct (K-means on raw contexts, one F0 policy
-    per cluster), oracle (one F0 policy per declared true group) and base_fair (one F0 policy
-    with Algorithm 1's total env steps). None: all of them (oracle only with groups)."""
+    """algo1 (the tree), base (one policy), direct (K-means on raw contexts, one policy per
+    cluster), oracle (one policy per declared true group) and base_fair (one policy with
+    Algorithm 1's total env steps); each baseline once per ``baseline_architecture``.
+    None: all of them (oracle only with groups)."""
     algorithms: list[Algorithm] | None = Field(default=None, min_length=1)
     """RLlib algorithms to compare (Table III); None: training.algorithm only."""
     seeds: list[int] | None = Field(default=None, min_length=1)
@@ -42,13 +45,22 @@ class ExperimentConfig(StrictSection):
     """Sampler seed of the held-out contexts; None: contexts.seed + 1."""
     eval_seed: int = 12345
     """Seed of the evaluation episode sets (context draws and initial states)."""
-    baseline_architecture: Architecture = "f0"
-    """Critic of the baseline policies: f0 as the paper's baselines; f1 gives them Algorithm
-    1's critic, so that a difference between algo1 and the oracle is the clustering's alone."""
+    baseline_architecture: list[Architecture] = Field(
+        default_factory=lambda: list(BASELINE_CRITICS), min_length=1
+    )
+    """Critics the baselines are trained with, each baseline once per critic: f0 as the
+    paper's baselines (``base``), f1 as Algorithm 1's (``base-f1``), so that algo1 vs
+    oracle-f1 is the clustering's gain alone and base-f1 vs base the critic's. A single
+    value (``f0``) means a list of one."""
     standardize_direct: bool = False
     """Standardise the raw contexts before direct K-means (the paper does not)."""
 
-    @field_validator("methods", "algorithms", "seeds")
+    @field_validator("baseline_architecture", mode="before")
+    @classmethod
+    def _one_or_list(cls, value: object) -> object:
+        return [value] if isinstance(value, str) else value
+
+    @field_validator("methods", "algorithms", "seeds", "baseline_architecture")
     @classmethod
     def _no_repeats(cls, value: list | None) -> list | None:
         return None if value is None else _unique(value, "entries")

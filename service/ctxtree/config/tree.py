@@ -57,6 +57,18 @@ class TreeConfig(StrictSection):
     """equal: every node (and every baseline policy) gets the per-node budget (the paper);
     proportional: a node gets the budget times its share of all contexts, so each tree level
     costs one budget in total (baselines' cluster policies follow the same rule)."""
+    prune: bool = True
+    """A split must pay: once a node's children are trained, each is compared with the
+    node's own policy on the child's contexts (paired episodes); when no child is better
+    with p < ``prune_alpha``, the split is undone (children kept as ``pruned``, the node is
+    a leaf again and the composite routes to it)."""
+    prune_episodes: int = Field(default=100, ge=10)
+    """Paired episodes per child in that comparison (stratified by true group)."""
+    prune_alpha: float = Field(default=0.05, gt=0, lt=1)
+    """Significance a child must reach (two-sided paired t-test, child better)."""
+    min_node_steps: int = Field(default=1, ge=1)
+    """Floor of a node's budget under ``budget: proportional`` (a cluster of 5% of the
+    contexts would otherwise get 5% of the budget); at most the per-node budget."""
     stop_return: float | None = None
     """Optionally stop a node early once its smoothed return reaches this value."""
     max_failures: int = Field(default=1, ge=0)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ctxtree.config.experiment import METHODS
+from ctxtree.experiments.methods import ordered
 from ctxtree.experiments.statistics import (
     Estimate,
     cluster_quality,
@@ -27,13 +27,6 @@ from ctxtree.experiments.statistics import (
 from ctxtree.run_dir import JOB_FILE, RunDir
 
 REFERENCE = "algo1"
-LABELS = {
-    "algo1": "pi_algo1",
-    "base": "pi_base",
-    "direct": "pi_direct-cluster",
-    "oracle": "oracle composite",
-    "base_fair": "pi_base (fair budget)",
-}
 
 
 @dataclass
@@ -70,10 +63,6 @@ def load_experiment(run_dir: str) -> ExperimentData:
     return ExperimentData(run_dir=run_dir, job=job, cells=cells, **tables)
 
 
-def _ordered(methods) -> list[str]:
-    return [m for m in METHODS if m in set(methods)]
-
-
 def paper_estimate(ep: pd.DataFrame, cl: pd.DataFrame) -> Estimate:
     """The paper's composite of one method/cell/split: size-weighted policy values."""
     sizes = cl.groupby("policy").size()
@@ -93,7 +82,7 @@ def cell_rows(data: ExperimentData, split: str = "train") -> pd.DataFrame:
         paper = ep[ep["protocol"] == "paper"]
         ref = _paired_returns(paired, REFERENCE)
         ref_paper = _paper_of(paper, cl, REFERENCE)
-        for method in _ordered(ep["method"].unique()):
+        for method in ordered(ep["method"].unique()):
             r = _paired_returns(paired, method)
             if r is None:
                 continue
@@ -174,7 +163,7 @@ def group_table(data: ExperimentData, split: str = "train") -> pd.DataFrame:
     per_seed = ep.groupby(["algorithm", "method", key, "seed"])["return"].mean().reset_index()
     table = per_seed.groupby(["algorithm", "method", key])["return"].mean().unstack(key)
     table = table.reset_index()
-    rank = {m: i for i, m in enumerate(METHODS)}
+    rank = {m: i for i, m in enumerate(ordered(table["method"]))}
     return table.sort_values(
         ["algorithm", "method"],
         key=lambda c: c.map(rank) if c.name == "method" else c,

@@ -1,15 +1,16 @@
 """The methods a comparison trains and evaluates, each as policies behind one router.
 
 - ``algo1``: Algorithm 1's tree (:mod:`ctxtree.tree.driver`), routed by :class:`CompositePolicy`.
-- ``base``: one F0 policy on all contexts (pi_base).
-- ``direct``: K-means on the raw contexts, same K choice as Algorithm 1, one F0 policy per
+- ``base``: one policy on all contexts (pi_base).
+- ``direct``: K-means on the raw contexts, same K choice as Algorithm 1, one policy per
   cluster (pi_direct-cluster); unseen contexts go to the nearest centroid.
-- ``oracle``: one F0 policy per declared true group (the ceiling of any clustering).
+- ``oracle``: one policy per declared true group (the ceiling of any clustering).
 - ``base_fair``: pi_base given Algorithm 1's total env steps (root included).
 
-The baselines are flat "trees" of depth-0 nodes in their own run directory, trained side by
-side as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes,
-with F0 critics (``experiment.baseline_architecture: f1`` gives them Algorithm 1's F1).
+Each baseline is trained once per critic of ``experiment.baseline_architecture`` (F0 as the
+paper, F1 as Algorithm 1; see :mod:`ctxtree.experiments.methods` for the names). The
+baselines are flat "trees" of depth-0 nodes in their own run directory, trained side by side
+as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments.methods import MethodName
 from ctxtree.training.policy import GreedyPolicy, act_routed
 from ctxtree.tree.clustering import ContextScaling, direct_partition
 from ctxtree.tree.composite import CompositePolicy
@@ -49,7 +51,7 @@ def direct_scaling(job: JobConfig, contexts: ContextSet) -> ContextScaling:
     return ContextScaling.fit(contexts.observed, standardize=standardize)
 
 
-def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
+def _direct_nodes(name: str, job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
     part = direct_partition(
         contexts.observed,
         job.clustering,
@@ -57,10 +59,10 @@ def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
         scaling=direct_scaling(job, contexts),
     )
     if part is None:  # no admissible partition: direct clustering keeps one cluster
-        return [_node("direct.0", job, contexts.ids, split_reason="no admissible partition")]
+        return [_node(f"{name}.0", job, contexts.ids, split_reason="no admissible partition")]
     return [
         _node(
-            f"direct.{j}",
+            f"{name}.{j}",
             job,
             contexts.ids[part.labels == j],
             centroid=part.centroids[j].astype(np.float32).tolist(),
@@ -71,23 +73,29 @@ def _direct_nodes(job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
     ]
 
 
+def _method_nodes(name: MethodName, job: JobConfig, contexts: ContextSet) -> list[NodeRecord]:
+    """One baseline method's policies as depth-0 nodes named ``<method>[.<j>]``."""
+    if name.family in ("base", "base_fair"):
+        return [_node(name.name, job, contexts.ids)]
+    if name.family == "direct":
+        return _direct_nodes(name.name, job, contexts)
+    groups = _true_groups(contexts)
+    return [
+        _node(f"{name.name}.{i}", job, contexts.ids[groups == g])
+        for i, g in enumerate(dict.fromkeys(groups.tolist()))
+    ]
+
+
 def baseline_nodes(*, job: JobConfig, contexts: ContextSet, methods: list[str]) -> list[NodeRecord]:
-    """The baseline policies of ``methods`` as depth-0 nodes (base_fair first)."""
-    nodes: list[NodeRecord] = []
-    for method in BASELINES:
-        if method not in methods:
-            continue
-        if method in ("base", "base_fair"):
-            nodes.append(_node(method, job, contexts.ids))
-        elif method == "direct":
-            nodes += _direct_nodes(job, contexts)
-        else:
-            groups = _true_groups(contexts)
-            nodes += [
-                _node(f"oracle.{i}", job, contexts.ids[groups == g])
-                for i, g in enumerate(dict.fromkeys(groups.tolist()))
-            ]
-    return nodes
+    """The baseline policies of ``methods`` (method names) as depth-0 nodes, base_fair first."""
+    names = [MethodName.parse(m) for m in methods if m != "algo1"]
+    names.sort(key=lambda n: (BASELINES.index(n.family), n.critic))
+    return [node for name in names for node in _method_nodes(name, job, contexts)]
+
+
+def method_of_node(node_id: str) -> MethodName:
+    """The method a baseline node belongs to ("direct-f1.0" -> direct with F1)."""
+    return MethodName.parse(node_id.split(".")[0])
 
 
 def train_baselines(
@@ -98,18 +106,19 @@ def train_baselines(
     nodes = baseline_nodes(job=job, contexts=contexts, methods=methods)
     state, _ = store.start_or_resume(job, contexts, TreeState(nodes={n.node_id: n for n in nodes}))
     pending = state.pending()
-    architecture = job.experiment.baseline_architecture if job.experiment else "f0"
     if pending:
-        plans = [
-            plan_trial(
-                job,
-                node_id=n.node_id,
-                members=n.members,
-                architecture=architecture,
-                env_steps=fair_steps if n.node_id == "base_fair" else None,
+        plans = []
+        for n in pending:
+            method = method_of_node(n.node_id)
+            plans.append(
+                plan_trial(
+                    job,
+                    node_id=n.node_id,
+                    members=n.members,
+                    architecture=method.critic,
+                    env_steps=fair_steps if method.family == "base_fair" else None,
+                )
             )
-            for n in pending
-        ]
         log(f"baselines: {', '.join(n.node_id for n in pending)}")
         train_level(job, store, contexts, pending, state, plans=plans)
         store.write_tree(state)
@@ -147,15 +156,17 @@ class MethodPolicy:
 
 
 def load_algo1(run_dir: str) -> MethodPolicy:
-    """Algorithm 1's composite policy of a finished tree."""
+    """Algorithm 1's composite policy of a finished tree; its budget counts every node
+    trained, pruned ones included."""
     composite = CompositePolicy.load(run_dir)
     leaves = [n for n in composite.nodes.values() if not composite.children[n.node_id]]
+    trained = TreeStore(run_dir).read_tree().nodes.values()
     return MethodPolicy(
         name="algo1",
         clusters={n.node_id: np.asarray(n.members) for n in leaves},
         checkpoints={n.node_id: n.trained_checkpoint() for n in leaves},
-        env_steps=sum(n.env_steps for n in composite.nodes.values()),
-        wall_s=sum(n.wall_s for n in composite.nodes.values()),
+        env_steps=sum(n.env_steps for n in trained),
+        wall_s=sum(n.wall_s for n in trained),
         router=composite.router,
     )
 
@@ -164,7 +175,7 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
     """A baseline method (base, base_fair, direct, oracle) of a finished baselines dir."""
     store = TreeStore(run_dir)
     state = store.read_tree()
-    nodes = [n for k, n in state.nodes.items() if k == method or k.startswith(f"{method}.")]
+    nodes = [n for k, n in state.nodes.items() if method_of_node(k).name == method]
     bad = [n.node_id for n in nodes if n.status != NodeStatus.DONE]
     if not nodes or bad:
         raise ValueError(f"{run_dir}: {method} is not trained (nodes not done: {bad})")
@@ -194,10 +205,11 @@ def _unseen_rule(
     method: str, nodes: list[NodeRecord], train: ContextSet, job: JobConfig
 ) -> UnseenRule:
     """Where a baseline sends contexts it was not trained on."""
-    if method == "oracle":
+    family = MethodName.parse(method).family
+    if family == "oracle":
         group_of = dict(zip(train.ids.tolist(), _true_groups(train).tolist(), strict=True))
         return ByGroup({group_of[n.members[0]]: n.node_id for n in nodes})
-    if method == "direct" and nodes[0].centroid is not None:
+    if family == "direct" and nodes[0].centroid is not None:
         return NearestCentroid(
             keys=[n.node_id for n in nodes],
             centroids=np.array([n.centroid for n in nodes], dtype=np.float64),

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.tree.store import NodeStatus, TreeState
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
 
 MARKERS = "os^Dv<>P*X"
 DPI = 110
@@ -70,7 +70,9 @@ def training_curves(histories: dict[str, pd.DataFrame], path: Path) -> Path:
     fig, axes = plt.subplots(1, len(histories), figsize=(5 * len(histories), 3.8), squeeze=False)
     for ax, (title, df) in zip(axes[0], histories.items(), strict=True):
         for node_id, g in df.groupby("node_id"):
-            style = "--" if node_id == "base_fair" else "-"  # it shares base's seed and start
+            style = (
+                "--" if node_id.startswith("base_fair") else "-"
+            )  # it shares base's seed and start
             ax.plot(g["env_steps"], g["return_mean"], style, label=str(node_id), lw=1.4)
         ax.set(title=title, xlabel="env steps", ylabel="mean training return")
         ax.legend(fontsize=7)
@@ -78,34 +80,50 @@ def training_curves(histories: dict[str, pd.DataFrame], path: Path) -> Path:
     return _save(fig, path)
 
 
+def _kids(state: TreeState, node_id: str) -> list[str]:
+    """Every child drawn under a node, pruned ones included."""
+    return sorted(n.node_id for n in state.nodes.values() if n.parent_id == node_id)
+
+
 def _layout(state: TreeState) -> dict[str, tuple[float, float]]:
     """Leaves spread along x in id order, each parent above the mean of its children."""
     pos: dict[str, tuple[float, float]] = {}
-    leaves = sorted(n.node_id for n in state.leaves())
+    leaves = sorted(n.node_id for n in state.nodes.values() if not _kids(state, n.node_id))
     for i, leaf in enumerate(leaves):
         pos[leaf] = (float(i), -float(state.nodes[leaf].depth))
     for node in sorted(state.nodes.values(), key=lambda n: -n.depth):
-        kids = [c.node_id for c in state.children(node.node_id)]
+        kids = _kids(state, node.node_id)
         if kids:
             pos[node.node_id] = (float(np.mean([pos[k][0] for k in kids])), -float(node.depth))
     return pos
 
 
+def _box_text(node: NodeRecord) -> str:
+    ret = "-" if node.final_return is None else f"{node.final_return:.1f}"
+    text = f"node {node.node_id}\n{node.n_contexts} contexts\nreturn {ret}"
+    if node.split:
+        text += f"\nsplit K={node.k}"
+    if node.vs_parent is not None:
+        text += f"\nvs parent {node.vs_parent:+.3g} (p {node.vs_parent_p:.2g})"
+    if node.status == NodeStatus.PRUNED:
+        text += "\nPRUNED"
+    return text
+
+
 def tree_drawing(state: TreeState, path: Path) -> Path:
-    """Boxes for nodes (id, contexts, final return, split rule value), lines for edges."""
+    """Boxes for nodes (id, contexts, final return, split, test against the parent), lines
+    for edges; pruned nodes grey with dashed edges."""
     pos = _layout(state)
-    width = max(4.0, 2.4 * len(state.leaves()))
+    width = max(4.0, 2.4 * len({x for x, _ in pos.values()}))
     depth = max(n.depth for n in state.nodes.values())
-    fig, ax = plt.subplots(figsize=(width, 1.8 + 1.6 * depth))
+    fig, ax = plt.subplots(figsize=(width, 1.8 + 1.8 * depth))
     for node in state.nodes.values():
         if node.parent_id:
             (x0, y0), (x1, y1) = pos[node.parent_id], pos[node.node_id]
-            ax.plot([x0, x1], [y0, y1], color="0.5", lw=1, zorder=1)
+            dashed = node.status == NodeStatus.PRUNED
+            ax.plot([x0, x1], [y0, y1], "--" if dashed else "-", color="0.5", lw=1, zorder=1)
     for node in state.nodes.values():
-        ret = "-" if node.final_return is None else f"{node.final_return:.1f}"
-        text = f"node {node.node_id}\n{node.n_contexts} contexts\nreturn {ret}"
-        if node.split:
-            text += f"\nsplit K={node.k}"
+        text = _box_text(node)
         colour = {NodeStatus.DONE: "#dbeafe", NodeStatus.FAILED: "#fecaca"}.get(
             node.status, "#f3f4f6"
         )

@@ -18,13 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from ctxtree.envs import ContextualEnv, env_config, make_env
+from ctxtree.envs import ContextualEnv
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.baselines import MethodPolicy, load_algo1, load_baseline
-from ctxtree.training.rollout import Episode, run_episodes
-
-SLOTS = 32
-"""Episodes run in lockstep (one batched forward pass per step)."""
+from ctxtree.training.rollout import Episode, episode_envs, run_episodes
 
 
 @dataclass(frozen=True)
@@ -57,11 +54,6 @@ class EvalResult:
 def load_method(method: str, run_dir: str) -> MethodPolicy:
     """The trained method behind a name."""
     return load_algo1(run_dir) if method == "algo1" else load_baseline(method, run_dir)
-
-
-def _envs(req: EvalRequest, contexts: ContextSet) -> list[ContextualEnv]:
-    cfg = env_config(family=req.family, contexts=contexts, max_episode_steps=req.max_episode_steps)
-    return [make_env(cfg) for _ in range(SLOTS)]
 
 
 def _run_routed(
@@ -116,7 +108,9 @@ def evaluate_method(req: EvalRequest) -> EvalResult:
     result = EvalResult(method=req.method, env_steps=method.env_steps, wall_s=method.wall_s)
     for split, payload in req.splits.items():
         contexts = ContextSet.from_payload(payload)
-        envs = _envs(req, contexts)
+        envs = episode_envs(
+            family=req.family, contexts=contexts, max_episode_steps=req.max_episode_steps
+        )
         keys_all = method.route(contexts)
         result.clusters += [
             {"split": split, "context_id": int(c), "policy": str(k), "group": g}

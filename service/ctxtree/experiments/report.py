@@ -19,13 +19,13 @@ import pandas as pd
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments import plots
 from ctxtree.experiments.analysis import (
-    LABELS,
     ExperimentData,
     cell_rows,
     group_table,
     load_experiment,
     summary_table,
 )
+from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.run_dir import JOB_FILE
 from ctxtree.tree.store import TreeStore
 
@@ -76,7 +76,7 @@ def md_table(df: pd.DataFrame) -> str:
 def display_table(summary: pd.DataFrame) -> pd.DataFrame:
     """The paper's layout for people: one row per method, intervals as text."""
     df = summary.copy()
-    df["method"] = df["method"].map(LABELS)
+    df["method"] = df["method"].map(label)
     df["seed_ci"] = [
         "-" if math.isnan(lo) else f"[{lo:,.1f}, {hi:,.1f}]"
         for lo, hi in zip(df["seed_low"], df["seed_high"], strict=True)
@@ -97,24 +97,69 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def verdicts(summary: pd.DataFrame) -> list[str]:
-    """One plain sentence per comparison: does algo1 beat it with p < 0.05, in how many seeds."""
+    """One plain sentence per comparison (does algo1 beat it with p < 0.05, in how many
+    seeds), then where the gain comes from (:func:`gain_shares`)."""
     out = []
     for _, r in summary[summary["method"] != "algo1"].iterrows():
         if "algo1_wins_paired" not in r or pd.isna(r["algo1_wins_paired"]):
             continue
         n = int(r["seeds"])
-        if r["method"] == "oracle":
+        if MethodName.parse(r["method"]).family == "oracle":
             out.append(
-                f"{r['algorithm']}: the oracle composite is {abs(r['diff']):,.2f} "
+                f"{r['algorithm']}: the {label(r['method'])} is {abs(r['diff']):,.2f} "
                 f"{'above' if r['diff'] < 0 else 'below'} pi_algo1 (paired p per seed: "
                 f"{r['p_paired']})."
             )
             continue
         out.append(
-            f"{r['algorithm']}: pi_algo1 beats {LABELS[r['method']]} with p < 0.05 in "
+            f"{r['algorithm']}: pi_algo1 beats {label(r['method'])} with p < 0.05 in "
             f"{int(r['algo1_wins_paired'])}/{n} seeds (paired) and "
             f"{int(r['algo1_wins_paper'])}/{n} seeds (paper's protocol, Welch); mean "
-            f"difference {r['diff']:,.2f}."
+            f"difference {r['diff']:,.2f} {_interval(r)}."
+        )
+    return out + gain_shares(summary)
+
+
+def _interval(r: pd.Series) -> str:
+    if pd.isna(r.get("diff_low")):
+        return "(no interval)"
+    return f"[95% {r['diff_low']:,.2f}, {r['diff_high']:,.2f}]"
+
+
+def gain_shares(summary: pd.DataFrame) -> list[str]:
+    """Which part of pi_algo1's lead over pi_base is the F1 critic and which the clustering,
+    and whether the tree beats a critic- and compute-matched single policy."""
+    rows = {r["method"]: r for _, r in summary.iterrows() if not pd.isna(r.get("diff"))}
+    algo = summary["algorithm"].iloc[0] if len(summary) else ""
+    out = []
+    if "base" in rows and "base-f1" in rows:
+        total, rest = rows["base"]["diff"], rows["base-f1"]["diff"]
+        out.append(
+            f"{algo}: of pi_algo1's lead of {total:,.2f} over pi_base (F0), "
+            f"{total - rest:,.2f} is the F1 critic (pi_base with F1 critic - pi_base) and "
+            f"{rest:,.2f} the clustering (pi_algo1 - pi_base with F1 critic, "
+            f"{_interval(rows['base-f1'])})."
+        )
+    if "oracle-f1" in rows:
+        gap = rows["oracle-f1"]["diff"]
+        out.append(
+            f"{algo}: against the critic-matched oracle (true groups, F1), the tree's own "
+            f"clustering costs {-gap:,.2f} ({_interval(rows['oracle-f1'])})."
+        )
+    matched = rows.get("base_fair-f1")
+    if matched is not None:
+        lo, hi = matched["diff_low"], matched["diff_high"]
+        verdict = (
+            "pays"
+            if lo > 0
+            else "does not pay"
+            if hi < 0
+            else "is not distinguishable from one policy"
+        )
+        out.append(
+            f"{algo}: does clustering pay? Against one F1 policy with the tree's total env "
+            f"steps (pi_base fair budget, F1 critic), clustering {verdict}: "
+            f"{matched['diff']:,.2f} {_interval(matched)}."
         )
     return out
 
@@ -175,7 +220,7 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
     groups.to_csv(report / "groups_train.csv", index=False)
     for algo, g in groups.groupby("algorithm", sort=False):
         g = g.drop(columns="algorithm")
-        g["method"] = g["method"].map(LABELS)
+        g["method"] = g["method"].map(label)
         png = plots.group_bars(g, report / f"groups_{algo}.png", title=f"{algo}: return by group")
         sections.append(Section(f"{algo}: return per true group (paired)", md_table(g), [png.name]))
     contexts = store.read_contexts()
@@ -191,12 +236,14 @@ def _cell_sections(
     cl = cl[(cl["split"] == "train") & (cl["algorithm"] + "-seed" + cl["seed"].astype(str) == cell)]
     order = {int(c): i for i, c in enumerate(contexts.ids)}
     panels = {}
-    for method in ("direct", "algo1", "oracle"):
+    present = ordered(cl["method"].unique())
+    for family in ("direct", "algo1", "oracle"):  # F0 and F1 baselines cluster alike
+        method = next((m for m in present if MethodName.parse(m).family == family), None)
         part = cl[cl["method"] == method]
-        if not part.empty:
+        if method is not None:
             keys = np.empty(len(contexts), dtype=object)
             keys[[order[int(c)] for c in part["context_id"]]] = part["policy"].to_numpy()
-            panels[f"{LABELS[method]} ({part['policy'].nunique()} clusters)"] = keys
+            panels[f"{label(method)} ({part['policy'].nunique()} clusters)"] = keys
     images = [plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name]
     cell_dir = store.run.cell(cell)
     histories = {}

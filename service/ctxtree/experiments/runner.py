@@ -18,16 +18,18 @@ training of an interrupted one. ``ctxtree report`` turns the tables into the pap
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import get_args
 
 import pyarrow as pa
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.checks import check_tree
-from ctxtree.config.experiment import METHODS, ExperimentConfig
+from ctxtree.config.experiment import ExperimentConfig, Method
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.experiments.baselines import train_baselines
+from ctxtree.experiments.methods import expand
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
-from ctxtree.ray_session import start_ray
+from ctxtree.ray_session import on_this_node, start_ray
 from ctxtree.run_dir import CELL_TABLES, RunDir
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.rollout import paired_episode_set
@@ -72,11 +74,13 @@ def experiment_of(job: JobConfig) -> ExperimentConfig:
 
 
 def methods_of(job: JobConfig) -> list[str]:
-    """The methods the job compares (all of them by default; oracle only with groups)."""
-    chosen = experiment_of(job).methods
-    if chosen is not None:
-        return list(chosen)
-    return [m for m in METHODS if m != "oracle" or job.contexts.groups]
+    """The method names the job compares: its families (all by default; oracle only with
+    groups), each baseline once per ``experiment.baseline_architecture``."""
+    exp = experiment_of(job)
+    families: list[Method] = exp.methods or [
+        m for m in get_args(Method) if m != "oracle" or job.contexts.groups
+    ]
+    return expand(list(families), list(exp.baseline_architecture))
 
 
 def cells_of(job: JobConfig) -> list[Cell]:
@@ -166,15 +170,13 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: Ru
 def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet]):
     """Both protocols for every method, one Ray task (1 CPU) per method on this node."""
     import ray
-    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     exp = experiment_of(job)
     paired = {
         name: paired_episode_set(c.ids, c.groups, episodes=exp.episodes, seed=exp.eval_seed)
         for name, c in splits.items()
     }
-    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
-    task = ray.remote(num_cpus=1)(evaluate_method).options(scheduling_strategy=here)
+    task = on_this_node(evaluate_method)
     requests = [
         EvalRequest(
             method=m,

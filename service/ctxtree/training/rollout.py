@@ -8,7 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ctxtree.envs import env_config, make_env
 from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
+from ctxtree.envs.contexts import ContextSet
+
+SLOTS = 32
+"""Episodes run in lockstep (one batched forward pass per step)."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,14 @@ def paired_episode_set(
         chosen += order[:count].tolist()
     seeds = rng.integers(0, 2**31 - 1, size=len(chosen))
     return [Episode(int(c), int(s)) for c, s in zip(chosen, seeds, strict=True)]
+
+
+def episode_envs(
+    *, family: str, contexts: ContextSet, max_episode_steps: int | None, slots: int = SLOTS
+) -> list[ContextualEnv]:
+    """``slots`` identical envs of ``family`` on ``contexts``, for :func:`run_episodes`."""
+    cfg = env_config(family=family, contexts=contexts, max_episode_steps=max_episode_steps)
+    return [make_env(cfg) for _ in range(slots)]
 
 
 def run_episodes(

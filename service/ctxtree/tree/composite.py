@@ -72,17 +72,20 @@ class CompositePolicy:
     def load(cls, run_dir: str | Path) -> CompositePolicy:
         """Read a run directory (local path or URI); leaf policies load on first use.
 
+        Pruned nodes (``tree.prune``) are not part of the composite.
+
         Raises:
             ValueError: when the run holds unfinished or failed nodes.
         """
         store = TreeStore(str(run_dir))
         state = store.read_tree()
-        bad = [n.node_id for n in state.nodes.values() if n.status != NodeStatus.DONE]
-        if not state.nodes or bad:
+        tree = {k: n for k, n in state.nodes.items() if n.status != NodeStatus.PRUNED}
+        bad = [n.node_id for n in tree.values() if n.status != NodeStatus.DONE]
+        if not tree or bad:
             raise ValueError(f"{run_dir}: the tree is not finished (nodes not done: {bad})")
-        first = load_module(state.nodes[next(iter(state.nodes))].checkpoint)
+        first = load_module(tree[next(iter(tree))].checkpoint)
         return cls(
-            nodes=state.nodes,
+            nodes=tree,
             contexts=store.read_contexts(),
             metric=store.run.read_job().clustering.metric,
             obs_shape=tuple(cast(gym.spaces.Dict, first.observation_space)[OBS].shape or ()),

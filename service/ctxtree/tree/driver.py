@@ -1,8 +1,10 @@
-"""Algorithm 1 on Ray Tune: train -> embed -> cluster -> decide -> fan out -> store -> recurse.
+"""Algorithm 1 on Ray Tune: train -> judge -> embed -> cluster -> decide -> fan out -> store
+-> recurse.
 
 The driver keeps the cluster tree. Each level of the tree is one Tune ``Tuner`` whose trials
 are that level's nodes (one CPU each, so they run in parallel as the cluster allows); Tune
-runs are never nested in trials. After a level, the driver loads each trained node's F1
+runs are never nested in trials. After a level, splits that did not pay are undone
+(``tree.prune``, :mod:`ctxtree.tree.prune`); then the driver loads each trained node's F1
 module from its checkpoint, embeds the node's contexts with its critic's context tower,
 applies the split rule and adds the children as pending nodes of the next level. The tree is
 stored after every level; a rerun on the same run directory continues where it stopped
@@ -27,6 +29,7 @@ from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition
+from ctxtree.tree.prune import prune_level
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
 from ctxtree.tree.trial import TrialPlan, plan_trial, trial_trainable
@@ -94,6 +97,8 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
         depth = min(n.depth for n in pending)
         level = [n for n in pending if n.depth == depth]
         train_level(job, store, contexts, level, state)  # train (one Tuner, in parallel)
+        for parent in prune_level(job, contexts, level, state):  # did the split pay?
+            log(f"node {parent}: {state.nodes[parent].split_reason}")
         for node in level:
             if node.status == NodeStatus.DONE:
                 expand(job, contexts, node, state)  # embed, cluster, decide, fan out

@@ -28,11 +28,13 @@ from ctxtree.run_dir import RunDir
 
 
 class NodeStatus(StrEnum):
-    """Where a node stands: waiting for its trial, trained, or its trial failed."""
+    """Where a node stands: waiting for its trial, trained, its trial failed, or trained
+    and then pruned (its parent's split did not pay; see :mod:`ctxtree.tree.prune`)."""
 
     PENDING = "pending"
     DONE = "done"
     FAILED = "failed"
+    PRUNED = "pruned"
 
 
 @dataclass
@@ -63,6 +65,12 @@ class NodeRecord:
     """The Ray node the node's trial ran on."""
     centroid: list[float] | None = None
     """This node's centre in its parent's embedding space (routing of unseen contexts)."""
+    vs_parent: float | None = None
+    """Mean return of this node's policy minus its parent's, on this node's contexts
+    (paired episodes; ``tree.prune``), with the 95% interval and the paired p-value."""
+    vs_parent_low: float | None = None
+    vs_parent_high: float | None = None
+    vs_parent_p: float | None = None
     members: list[int] = field(default_factory=list, repr=False)
 
     def trained_checkpoint(self) -> str:
@@ -99,6 +107,10 @@ NODE_SCHEMA = pa.schema(
         ("trial_end", pa.float64()),
         ("ray_node_id", pa.string()),
         ("centroid", pa.list_(pa.float32())),
+        ("vs_parent", pa.float64()),
+        ("vs_parent_low", pa.float64()),
+        ("vs_parent_high", pa.float64()),
+        ("vs_parent_p", pa.float64()),
     ]
 )
 MEMBERS_SCHEMA = pa.schema([("node_id", pa.string()), ("context_id", pa.int64())])
@@ -139,10 +151,23 @@ class TreeState:
     history: list[dict[str, Any]] = field(default_factory=list)
 
     def children(self, node_id: str) -> list[NodeRecord]:
-        return [n for n in self.nodes.values() if n.parent_id == node_id]
+        """A node's children in the tree (pruned ones are not)."""
+        return [
+            n
+            for n in self.nodes.values()
+            if n.parent_id == node_id and n.status != NodeStatus.PRUNED
+        ]
 
     def leaves(self) -> list[NodeRecord]:
-        return [n for n in self.nodes.values() if not self.children(n.node_id)]
+        """Nodes of the tree without children (pruned nodes are not in the tree)."""
+        return [
+            n
+            for n in self.nodes.values()
+            if n.status != NodeStatus.PRUNED and not self.children(n.node_id)
+        ]
+
+    def pruned(self) -> list[NodeRecord]:
+        return [n for n in self.nodes.values() if n.status == NodeStatus.PRUNED]
 
     def pending(self) -> list[NodeRecord]:
         return [n for n in self.nodes.values() if n.status == NodeStatus.PENDING]

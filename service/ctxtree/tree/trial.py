@@ -57,12 +57,13 @@ def node_budget(job: JobConfig, n_contexts: int | None = None) -> int:
     """Env steps of a policy on ``n_contexts`` contexts (None: all of them).
 
     The tree's per-node budget (else ``training.env_steps``), scaled by the share of
-    contexts under ``tree.budget: proportional``.
+    contexts under ``tree.budget: proportional`` and then raised to ``tree.min_node_steps``
+    (so that small clusters do not starve).
     """
     full = job.tree.env_steps or job.training.env_steps
     if job.tree.budget == "equal" or n_contexts is None:
         return full
-    return max(1, round(full * n_contexts / job.contexts.n))
+    return max(job.tree.min_node_steps, round(full * n_contexts / job.contexts.n))
 
 
 def plan_trial(

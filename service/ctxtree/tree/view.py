@@ -7,15 +7,27 @@ import math
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
 
 
+def _vs_parent(node: NodeRecord) -> str:
+    if node.vs_parent is None:
+        return ""
+    return (
+        f" [vs parent {node.vs_parent:+.3g} ({node.vs_parent_low:+.3g}, "
+        f"{node.vs_parent_high:+.3g}), p {node.vs_parent_p:.3g}]"
+    )
+
+
 def _line(node: NodeRecord) -> str:
     ret = node.final_return
     ret_s = f"{ret:9.2f}" if ret is not None and math.isfinite(ret) else "        -"
-    if node.status != NodeStatus.DONE:
+    if node.status == NodeStatus.PRUNED:
+        what = "pruned"
+    elif node.status != NodeStatus.DONE:
         what = node.status + (f": {node.error}" if node.error else "")
     elif node.split:
         what = f"split K={node.k}: {node.split_reason}"
     else:
         what = f"leaf: {node.split_reason}"
+    what += _vs_parent(node)
     return f"{node.n_contexts:6d} ctx  {node.env_steps:8d} steps  return {ret_s}  {what}"
 
 
@@ -23,7 +35,10 @@ def _walk(state: TreeState, node: NodeRecord, prefix: str, last: bool, out: list
     branch = "" if node.parent_id is None else ("└─ " if last else "├─ ")
     label = f"{prefix}{branch}{node.node_id}"
     out.append(f"{label:<24}{_line(node)}")
-    children = sorted(state.children(node.node_id), key=lambda n: n.node_id)
+    # pruned children are shown (marked) under the node they were split from
+    children = sorted(
+        (n for n in state.nodes.values() if n.parent_id == node.node_id), key=lambda n: n.node_id
+    )
     deeper = prefix + ("" if node.parent_id is None else ("   " if last else "│  "))
     for i, child in enumerate(children):
         _walk(state, child, deeper, i == len(children) - 1, out)
@@ -39,8 +54,10 @@ def render_tree(run_dir: str) -> str:
     for root in roots:
         _walk(state, root, "", True, out)
     leaves = state.leaves()
+    pruned = state.pruned()
     out.append(
-        f"{len(state.nodes)} nodes, {len(leaves)} leaves, "
-        f"{sum(n.env_steps for n in state.nodes.values())} env steps in all"
+        f"{len(state.nodes) - len(pruned)} nodes, {len(leaves)} leaves"
+        + (f", {len(pruned)} pruned" if pruned else "")
+        + f", {sum(n.env_steps for n in state.nodes.values())} env steps in all"
     )
     return "\n".join(out)

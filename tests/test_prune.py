@@ -1,0 +1,139 @@
+"""A split must pay (tree.prune): splits whose children are no better than their parent are
+undone, useful ones kept, and a context set without structure leaves the root a leaf."""
+
+from __future__ import annotations
+
+import numpy as np
+import yaml
+
+from ctxtree.config import JobConfig
+from ctxtree.experiments.statistics import PairedComparison
+from ctxtree.job import load_job, parse_job
+from ctxtree.tree.composite import CompositePolicy
+from ctxtree.tree.driver import run_job
+from ctxtree.tree.prune import beats_parent, judged_parents
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.view import render_tree
+
+from conftest import JOBS
+
+
+def _node(node_id: str, parent: str | None, status=NodeStatus.DONE, split=None) -> NodeRecord:
+    depth = 0 if parent is None else node_id.count(".")
+    return NodeRecord(node_id, parent, depth, "ppo", status=status, split=split)
+
+
+def test_a_child_beats_its_parent_only_when_better_and_significant():
+    def cmp(diff: float, p: float) -> PairedComparison:
+        return PairedComparison(diff, p, diff - 1, diff + 1)
+
+    assert beats_parent(cmp(0.5, 0.01), 0.05)
+    assert not beats_parent(cmp(0.5, 0.2), 0.05)
+    assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
+
+
+def test_only_fully_trained_splits_are_judged():
+    state = TreeState(
+        nodes={
+            n.node_id: n
+            for n in [
+                _node("0", None, split=True),
+                _node("0.0", "0", split=True),
+                _node("0.1", "0", split=False),
+                _node("0.0.0", "0.0"),
+                _node("0.0.1", "0.0", status=NodeStatus.FAILED),
+            ]
+        }
+    )
+    level1 = [state.nodes["0.0"], state.nodes["0.1"]]
+    assert [p.node_id for p in judged_parents(level1, state)] == ["0"]
+    level2 = [state.nodes["0.0.0"], state.nodes["0.0.1"]]
+    assert judged_parents(level2, state) == []  # a child failed: nothing to judge
+    assert judged_parents([state.nodes["0"]], state) == []  # the root has no parent
+
+
+def _toy(**tree) -> JobConfig:
+    """The demo toy (8k env steps per node): its best action does not depend on the context."""
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["tree"] = {"max_depth": 1, **tree}
+    return parse_job(data)
+
+
+def _sign_toy() -> JobConfig:
+    """The toy with c2 = -1 or +1: the best action flips with the context (a split pays)."""
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    c2 = {
+        "name": "c2",
+        "kind": "effective",
+        "ranges": [
+            {"ids": [0, 19], "dist": "normal", "mean": -1.0, "std": 0.05},
+            {"ids": [20, 39], "dist": "normal", "mean": 1.0, "std": 0.05},
+        ],
+    }
+    data["contexts"].update(
+        features=[c2],
+        groups=[{"ids": [0, 19], "label": "neg"}, {"ids": [20, 39], "label": "pos"}],
+    )
+    data["training"]["env_steps"] = 4000
+    data["tree"] = {"max_depth": 1}
+    return parse_job(data)
+
+
+def test_a_split_that_does_not_pay_is_undone_and_the_composite_routes_to_the_parent(
+    ray_local, tmp_path
+):
+    run_dir = str(tmp_path / "toy")
+    outcome = run_job(_toy(), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root, kids = state.nodes["0"], [state.nodes["0.0"], state.nodes["0.1"]]
+    assert root.split is False and root.split_reason.startswith("split undone")
+    assert "root is always a candidate" in root.split_reason  # the original decision is kept
+    assert root.k == 2  # the partition it had stays recorded
+    for kid in kids:
+        assert kid.status == NodeStatus.PRUNED and kid.checkpoint is not None
+        assert kid.vs_parent_p is not None and kid.vs_parent_low <= kid.vs_parent_high
+        assert not (kid.vs_parent > 0 and kid.vs_parent_p < 0.05)
+    assert [n.node_id for n in state.leaves()] == ["0"]
+    assert outcome.leaves == 1 and outcome.env_steps == sum(n.env_steps for n in [root, *kids])
+    composite = CompositePolicy.load(run_dir)
+    contexts = TreeStore(run_dir).read_contexts()
+    assert set(composite.router.route_set(contexts).tolist()) == {"0"}
+    text = render_tree(run_dir)
+    assert "pruned" in text and "2 pruned" in text
+    # a rerun finds nothing to do and keeps the pruned split
+    again = run_job(_toy(), run_dir)
+    assert again.leaves == 1
+    assert TreeStore(run_dir).read_tree().nodes["0.0"].status == NodeStatus.PRUNED
+
+
+def test_prune_off_keeps_the_same_split(ray_local, tmp_path):
+    run_dir = str(tmp_path / "toy")
+    run_job(_toy(prune=False), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    assert state.nodes["0"].split and len(state.leaves()) == 2
+    assert all(n.vs_parent is None for n in state.nodes.values())  # nothing was judged
+
+
+def test_a_split_that_pays_is_kept(ray_local, tmp_path):
+    run_dir = str(tmp_path / "sign")
+    run_job(_sign_toy(), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    assert state.nodes["0"].split is True
+    kids = [state.nodes["0.0"], state.nodes["0.1"]]
+    assert all(k.status == NodeStatus.DONE for k in kids)
+    assert any(k.vs_parent > 0 and k.vs_parent_p < 0.05 for k in kids)
+    routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
+    assert set(routes.tolist()) == {"0.0", "0.1"}
+
+
+def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
+    """At the job's own budget (100k env steps per node): the structure rule splits the g
+    continuum (silhouette about 0.65), and the split is undone."""
+    job = load_job(JOBS / "no-structure-pendulum.yaml")
+    run_dir = str(tmp_path / "flat")
+    outcome = run_job(job, run_dir)
+    state = TreeStore(run_dir).read_tree()
+    assert outcome.leaves == 1 and [n.node_id for n in state.leaves()] == ["0"]
+    assert state.nodes["0"].split is False
+    routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
+    assert np.all(routes == "0")
