@@ -64,7 +64,7 @@ def test_every_method_plays_the_same_paired_episodes(experiment):
             m: sorted(zip(g["context_id"], g["episode_seed"], strict=True))
             for m, g in part.groupby("method")
         }
-        assert len(sets) == 5 and len(next(iter(sets.values()))) == 200, split
+        assert len(sets) == 9 and len(next(iter(sets.values()))) == 200, split
         assert all(s == sets["algo1"] for s in sets.values()), split
         per_group = part[part["method"] == "algo1"]["group"].value_counts()
         assert per_group.to_dict() == {"c2_low": 100, "c2_high": 100}  # stratified
@@ -98,6 +98,21 @@ def test_training_contexts_reach_their_leaf_and_unseen_ones_their_rule(experimen
     assert (direct.route(ctx) == nearest).all()
 
 
+def test_the_critic_matched_oracle_is_algo1_when_the_tree_finds_the_true_groups(experiment):
+    """Same clusters, same critic, same budget and seed: oracle-f1 trains algo1's leaves
+    again, so every paired episode returns the same; the F0 oracle differs (the critic)."""
+    run_dir, stdout = experiment
+    assert _results(run_dir).loc["algo1", "ari"] == pytest.approx(1.0)
+    ep = pd.read_parquet(run_dir / "cells" / CELL / "episodes.parquet")
+    paired = ep[(ep["protocol"] == "paired") & (ep["split"] == "train")]
+    table = paired.pivot_table(
+        index=["context_id", "episode_seed"], columns="method", values="return"
+    )
+    assert np.allclose(table["algo1"], table["oracle-f1"], atol=1e-9)
+    assert not np.allclose(table["algo1"], table["oracle"])
+    assert "is the F1 critic" in stdout and "does clustering pay?" in stdout
+
+
 def test_budgets_fair_base_gets_the_trees_total(experiment):
     run_dir, _ = experiment
     m = pd.read_parquet(run_dir / "cells" / CELL / "methods.parquet").set_index("method")
@@ -112,7 +127,17 @@ def test_report_renders_tables_plots_and_index(experiment):
     report = run_dir / "report"
     for split in ("train", "held_out"):
         res = _results(run_dir, split)
-        assert list(res.index) == ["algo1", "base", "direct", "oracle", "base_fair"]
+        assert list(res.index) == [
+            "algo1",
+            "base",
+            "base-f1",
+            "direct",
+            "direct-f1",
+            "oracle",
+            "oracle-f1",
+            "base_fair",
+            "base_fair-f1",
+        ]
         assert res[["value", "se", "paper_value", "paper_se"]].notna().all().all()
         assert res.drop(index="algo1")["p_paired"].notna().all()
     groups = pd.read_csv(report / "groups_train.csv")
@@ -123,6 +148,7 @@ def test_report_renders_tables_plots_and_index(experiment):
         f"curves_{CELL}.png",
         f"tree_{CELL}.png",
         "groups_ppo.png",
+        "learning_ppo.png",
     }
     for png in pngs:
         pixels = image.imread(png)

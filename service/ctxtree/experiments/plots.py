@@ -11,8 +11,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments.curves import clean_history
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
 
 MARKERS = "os^Dv<>P*X"
@@ -65,18 +67,76 @@ def context_scatter(contexts: ContextSet, assignments: dict[str, np.ndarray], pa
     return _save(fig, path)
 
 
-def training_curves(histories: dict[str, pd.DataFrame], path: Path) -> Path:
-    """Return against env steps for every trained policy, one panel per method."""
-    fig, axes = plt.subplots(1, len(histories), figsize=(5 * len(histories), 3.8), squeeze=False)
+def _steps(x: float, _pos: object = None) -> str:
+    """Env steps as people read them: 0, 500, 20k, 1.5M."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:g}k"
+    return f"{x:g}"
+
+
+def _steps_axis(ax) -> None:
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.xaxis.set_major_formatter(FuncFormatter(_steps))
+    ax.set_xlabel("env steps per policy")
+    ax.grid(alpha=0.3)
+
+
+def training_curves(
+    histories: dict[str, pd.DataFrame], path: Path, *, labels: dict[str, str] | None = None
+) -> Path:
+    """Return against env steps for every trained policy, one panel per group of policies.
+
+    Args:
+        histories: panel title -> history rows (node_id, env_steps, return_mean).
+        labels: node id -> legend entry (default: the node id).
+    """
+    labels = labels or {}
+    fig, axes = plt.subplots(1, len(histories), figsize=(5.5 * len(histories), 4), squeeze=False)
     for ax, (title, df) in zip(axes[0], histories.items(), strict=True):
-        for node_id, g in df.groupby("node_id"):
-            style = (
-                "--" if node_id.startswith("base_fair") else "-"
-            )  # it shares base's seed and start
-            ax.plot(g["env_steps"], g["return_mean"], style, label=str(node_id), lw=1.4)
-        ax.set(title=title, xlabel="env steps", ylabel="mean training return")
+        for node_id, g in clean_history(df).groupby("node_id"):
+            style = "--" if str(node_id).startswith("base_fair") else "-"  # shares base's start
+            name = labels.get(str(node_id), str(node_id))
+            ax.plot(g["env_steps"], g["return_mean"], style, label=name, lw=1.4)
+        ax.set(title=title, ylabel="mean training return")
+        _steps_axis(ax)
         ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def method_curves(
+    curves: pd.DataFrame,
+    path: Path,
+    *,
+    title: str,
+    labels: dict[str, str],
+    budget: float | None = None,
+) -> Path:
+    """Each method's learning curve: the mean over seeds, with the seeds' range as a band.
+
+    Args:
+        curves: rows of :func:`ctxtree.experiments.curves.method_curves` (one algorithm).
+        labels: method name -> legend entry.
+        budget: env steps per policy the comparison trained with (a vertical line).
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for method, g in curves.groupby("method", sort=False):
+        by_step = g.groupby("env_steps")["return_mean"]
+        mean, low, high = by_step.mean(), by_step.min(), by_step.max()
+        seeds = g["seed"].nunique()
+        (line,) = ax.plot(mean.index, mean.to_numpy(), lw=1.6, label=f"{labels[method]}")
+        if seeds > 1:
+            ax.fill_between(
+                mean.index, low.to_numpy(), high.to_numpy(), alpha=0.15, color=line.get_color()
+            )
+    if budget is not None:
+        ax.axvline(budget, color="0.3", ls=":", lw=1)
+    seeds = curves["seed"].nunique()
+    band = f"band: range over {seeds} seeds" if seeds > 1 else "one seed"
+    ax.set(title=f"{title} ({band})", ylabel="mean training return (final policies)")
+    _steps_axis(ax)
+    ax.legend(fontsize=7)
     return _save(fig, path)
 
 

@@ -25,9 +25,10 @@ from ctxtree.experiments.analysis import (
     load_experiment,
     summary_table,
 )
+from ctxtree.experiments.curves import flattening_budget, method_curves, tree_labels
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.run_dir import JOB_FILE
-from ctxtree.tree.store import TreeStore
+from ctxtree.tree.store import NodeStatus, TreeState, TreeStore
 
 
 class Section(NamedTuple):
@@ -143,8 +144,9 @@ def gain_shares(summary: pd.DataFrame) -> list[str]:
     if "oracle-f1" in rows:
         gap = rows["oracle-f1"]["diff"]
         out.append(
-            f"{algo}: against the critic-matched oracle (true groups, F1), the tree's own "
-            f"clustering costs {-gap:,.2f} ({_interval(rows['oracle-f1'])})."
+            f"{algo}: against the critic-matched oracle (true groups, F1), pi_algo1 is "
+            f"{gap:+,.2f} {_interval(rows['oracle-f1'])}: what the tree's own clustering "
+            "costs (negative) or gains (positive) against the true groups."
         )
     matched = rows.get("base_fair-f1")
     if matched is not None:
@@ -223,9 +225,46 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
         g["method"] = g["method"].map(label)
         png = plots.group_bars(g, report / f"groups_{algo}.png", title=f"{algo}: return by group")
         sections.append(Section(f"{algo}: return per true group (paired)", md_table(g), [png.name]))
+    sections += _curve_sections(data, store, report)
     contexts = store.read_contexts()
     for cell in data.cells:
         sections += _cell_sections(data, store, contexts, report, cell)
+    return sections
+
+
+def _curve_sections(data: ExperimentData, store: TreeStore, report: Path) -> list[Section]:
+    """Per algorithm: every method's learning curve with its band over seeds, and where
+    pi_base's curve flattens (is the comparison's budget a converged one?)."""
+    methods = ordered(data.methods["method"].unique())
+    curves = method_curves(data.run_dir, methods, data.cells)
+    if curves.empty:
+        return []
+    job = store.run.read_job()
+    budget = job.tree.env_steps or job.training.env_steps
+    sections = []
+    for algo, c in curves.groupby("algorithm", sort=False):
+        png = plots.method_curves(
+            c,
+            report / f"learning_{algo}.png",
+            title=f"{algo}: learning curves",
+            labels={m: label(m) for m in methods},
+            budget=budget,
+        )
+        body = ""
+        base = c[c["method"] == next((m for m in methods if m.startswith("base")), "")]
+        if not base.empty:
+            mean = base.groupby("env_steps")["return_mean"].mean()
+            flat = flattening_budget(mean.index.to_numpy(), mean.to_numpy())
+            body = (
+                f"{label(base['method'].iloc[0])}'s mean curve makes 90% of its gain by "
+                f"{flat:,.0f} env steps; the comparison trains {budget:,} per policy"
+                + (
+                    " (budget past the flattening point)."
+                    if flat < budget * 0.9
+                    else " (still learning at the budget: not converged)."
+                )
+            )
+        sections.append(Section(f"{algo}: learning curves per method", body, [png.name]))
     return sections
 
 
@@ -246,16 +285,55 @@ def _cell_sections(
             panels[f"{label(method)} ({part['policy'].nunique()} clusters)"] = keys
     images = [plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name]
     cell_dir = store.run.cell(cell)
-    histories = {}
-    for name in ("algo1", "baselines"):
-        sub = cell_dir.child(name)
-        if sub.exists("history.parquet"):
-            histories[name] = sub.read_table("history.parquet").to_pandas()
-    images.append(plots.training_curves(histories, report / f"curves_{cell}.png").name)
+    histories: dict[str, pd.DataFrame] = {}
+    labels: dict[str, str] = {}
+    for name, title in (("algo1", "Algorithm 1's nodes"), ("baselines", "baselines")):
+        sub = TreeStore(cell_dir.child(name))
+        if sub.has_tree():
+            state = sub.read_tree()
+            histories[title] = pd.DataFrame(state.history)
+            labels |= tree_labels(state, contexts, baselines=name == "baselines")
+    curves = plots.training_curves(histories, report / f"curves_{cell}.png", labels=labels)
+    images.append(curves.name)
     algo1 = TreeStore(cell_dir.child("algo1"))
+    body = ""
     if algo1.has_tree():
-        images.append(plots.tree_drawing(algo1.read_tree(), report / f"tree_{cell}.png").name)
-    return [Section(f"cell {cell}: clusters, training curves, tree", "", images)]
+        state = algo1.read_tree()
+        images.append(plots.tree_drawing(state, report / f"tree_{cell}.png").name)
+        body = prune_summary(state)
+    return [Section(f"cell {cell}: clusters, training curves, tree", body, images)]
+
+
+def prune_summary(state: TreeState) -> str:
+    """Each judged split (tree.prune): its children against the parent, kept or undone,
+    and what undoing them saved."""
+    judged = [n for n in state.nodes.values() if n.vs_parent is not None]
+    if not judged:
+        return ""
+    rows = [
+        {
+            "child": n.node_id,
+            "parent": n.parent_id,
+            "contexts": n.n_contexts,
+            "child - parent": n.vs_parent,
+            "95% CI": f"[{n.vs_parent_low:,.3g}, {n.vs_parent_high:,.3g}]",
+            "p": n.vs_parent_p,
+            "split": "undone" if n.status == NodeStatus.PRUNED else "kept",
+        }
+        for n in sorted(judged, key=lambda n: n.node_id)
+    ]
+    pruned = state.pruned()
+    text = "Splits judged against their parent (paired episodes on the child's contexts):\n\n"
+    text += md_table(pd.DataFrame(rows))
+    if pruned:
+        parents = sorted({n.parent_id for n in pruned if n.parent_id})
+        text += (
+            f"\n\nUndone: {len(parents)} split(s) ({', '.join(parents)}); the composite has "
+            f"{len(pruned) - len(parents)} fewer policies, the {len(pruned)} pruned nodes "
+            f"were not expanded further, and their {sum(n.env_steps for n in pruned):,} env "
+            "steps were spent without being used."
+        )
+    return text
 
 
 def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Section]:
@@ -265,12 +343,18 @@ def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Sectio
     contexts = store.read_contexts()
     leaf_of = {c: n.node_id for n in state.leaves() for c in n.members}
     keys = np.array([leaf_of.get(int(c), "-") for c in contexts.ids], dtype=object)
+    body = "```\n" + render_tree(store.uri) + "\n```\n\n" + prune_summary(state)
+    curves = plots.training_curves(
+        {title: pd.DataFrame(state.history)},
+        report / "curves.png",
+        labels=tree_labels(state, contexts),
+    )
     images = [
         plots.tree_drawing(state, report / "tree.png").name,
-        plots.training_curves({title: pd.DataFrame(state.history)}, report / "curves.png").name,
+        curves.name,
         plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
     ]
-    return [Section(title, "```\n" + render_tree(store.uri) + "\n```", images)]
+    return [Section(title, body, images)]
 
 
 def _html(name: str, sections: list[Section]) -> str:

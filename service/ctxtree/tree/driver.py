@@ -212,9 +212,8 @@ def _tuner(
     return tune.Tuner(
         trainable,
         param_space={"node_id": tune.grid_search([n.node_id for n in level])},
-        # A trial's process is kept for the level's next trial: torch, RLlib and RLlib's
-        # seeding imports (5-8 s of a fresh process) are paid once per CPU, not per node.
-        tune_config=tune.TuneConfig(reuse_actors=True),
+        # reuse_actors stays off (Ray's default): with it, a trial restored after a SIGKILL
+        # once started without its config (KeyError: 'node_id', 1 of 2 runs under load).
         run_config=tune.RunConfig(
             name=name,
             storage_path=storage,
