@@ -40,9 +40,9 @@ import torch
 
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
-from ctxtree.experiments.statistics import interval_over_seeds
 from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
+from ctxtree.statistics import interval_over_seeds
 from ctxtree.training.algorithm import build_algorithm_config, train_policy
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import paired_episode_set, run_episodes

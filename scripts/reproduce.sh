@@ -1,54 +1,91 @@
 #!/usr/bin/env bash
-# The seven results of the paper on this machine: every job of jobs/ as a full comparison
-# (algo1, base, direct, oracle, base_fair), 3 training seeds, at budgets that fit 2 CPUs,
-# and one control run (Dummy-Pendulum with F1 baselines).
-# Usage: scripts/reproduce.sh [JOB ...]   (default: all seven; runs/ keeps the checkpoints,
-# docs/results/<job>/ gets the report, the exact command and the wall time)
+# The seven results of the paper on this machine, at budgets where pi_base has converged.
+#
+# 1. Pilots, one per env family: pi_base with both critics (base, base-f1), 5 seeds, at a long
+#    budget; scripts/converged_budget.py reads where their mean learning curve makes 90% of
+#    its gain (rounded up to 10k env steps) -> runs/results/budgets/<family>.
+# 2. The seven comparisons (every method, each baseline with the F0 and the F1 critic, both
+#    protocols, training and held-out contexts), 5 training seeds, at that budget per
+#    full-data policy, tree.budget proportional with a floor of a quarter budget per node,
+#    tree.prune on (the default).
+# 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
+#
+# Every run is resumable: rerunning the script skips finished pilots, cells and reports'
+# inputs, and continues an interrupted one where it stopped.
+# Usage: scripts/reproduce.sh [JOB ...]   (default: all; docs/results/<job>/ gets the report,
+# the exact command and the wall time; runs/results/ keeps the checkpoints)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 RAY_USAGE_STATS_ENABLED=0 PYTHONUNBUFFERED=1
 PY=.venv/bin/python
-COMMON=(--set "experiment.seeds=[0,1,2]" --set tree.budget=proportional)
+SEEDS="[0,1,2,3,4]"
+mkdir -p runs/results/budgets
 
-declare -A EXTRA=(
-  [dummy-pendulum]="training.env_steps=100000"
-  [transformation-pendulum]="training.env_steps=100000"
-  [dummy-cartpole]="training.env_steps=40000"
-  [transformation-cartpole]="training.env_steps=40000"
-  [dummy-acrobot]="training.env_steps=40000"
-  [transformation-acrobot]="training.env_steps=40000"
-  [contextual-asset-allocation]="training.env_steps=30000 experiment.algorithms=[ppo,a2c,appo]"
-  # The control: baselines with Algorithm 1's F1 critic (algo1 vs oracle = the clustering).
-  [dummy-pendulum-f1-baselines]="training.env_steps=100000 experiment.baseline_architecture=f1 experiment.methods=[algo1,base,oracle]"
+declare -A FAMILY=(
+  [dummy-pendulum]=pendulum [transformation-pendulum]=pendulum
+  [dummy-cartpole]=cartpole [transformation-cartpole]=cartpole
+  [dummy-acrobot]=acrobot [transformation-acrobot]=acrobot
+  [contextual-asset-allocation]=asset
 )
-declare -A JOBFILE=([dummy-pendulum-f1-baselines]=dummy-pendulum)
-ORDER=(dummy-pendulum transformation-pendulum dummy-cartpole transformation-cartpole
-       dummy-acrobot transformation-acrobot contextual-asset-allocation
-       dummy-pendulum-f1-baselines)
+# The pilot of each family: its job and a budget well past where SB3 and ctxtree flatten.
+declare -A PILOT_JOB=([pendulum]=dummy-pendulum [cartpole]=dummy-cartpole
+                      [acrobot]=dummy-acrobot [asset]=contextual-asset-allocation)
+declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000)
+declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
+ORDER=(dummy-pendulum dummy-cartpole dummy-acrobot transformation-pendulum
+       transformation-cartpole transformation-acrobot contextual-asset-allocation)
+NOPRUNE=(dummy-pendulum dummy-acrobot)
 
-for job in "${@:-${ORDER[@]}}"; do
-  args=("${COMMON[@]}")
-  for kv in ${EXTRA[$job]}; do args+=(--set "$kv"); done
-  out=docs/results/$job
-  mkdir -p "$out" runs/results
-  file=jobs/${JOBFILE[$job]:-$job}.yaml
-  cmd=(python -m ctxtree run "$file" --run-dir "runs/results/$job" "${args[@]}")
-  echo "== $job: ${cmd[*]}"
-  start=$(date +%s)
-  $PY -m ctxtree run "$file" --run-dir "runs/results/$job" "${args[@]}" \
-    > "runs/results/$job.out" 2> "runs/results/$job.log"
-  rc=$?
-  wall=$(( $(date +%s) - start ))
-  $PY -m ctxtree report "runs/results/$job" --out "$out" > /dev/null
+log() { echo "== $(date -u +%H:%M:%S) $*"; }
+
+# run_and_report NAME JOBFILE ARGS...: ctxtree run + report into docs/results/NAME
+run_and_report() {
+  local name=$1 file=$2; shift 2
+  local out=docs/results/$name
+  mkdir -p "$out"
+  log "$name: python -m ctxtree run $file --run-dir runs/results/$name $*"
+  local start; start=$(date +%s)
+  $PY -m ctxtree run "$file" --run-dir "runs/results/$name" "$@" \
+    > "runs/results/$name.out" 2>> "runs/results/$name.log"
+  local rc=$? wall=$(( $(date +%s) - start ))
+  $PY -m ctxtree report "runs/results/$name" --out "$out" > /dev/null
   {
-    echo "# $job: how this report was made"
+    echo "# $name: how this report was made"
     echo
     echo '```bash'
-    echo "${cmd[*]}"
-    echo "python -m ctxtree report runs/results/$job --out $out"
+    echo "python -m ctxtree run $file --run-dir runs/results/$name $*"
+    echo "python -m ctxtree report runs/results/$name --out $out"
     echo '```'
     echo
-    echo "exit status $rc, wall time $((wall / 60)) min $((wall % 60)) s on $(getconf _NPROCESSORS_ONLN) CPUs, $(date -u +%F)"
+    echo "exit status $rc, wall time of this (last) invocation $((wall / 60)) min $((wall % 60)) s on $(getconf _NPROCESSORS_ONLN) CPUs, $(date -u +%F)"
   } > "$out/RUN.md"
-  echo "== $job: exit $rc, $wall s"
+  log "$name: exit $rc, $wall s"
+  return $rc
+}
+
+budget_of() {  # budget_of FAMILY -> env steps per full-data policy (runs the pilot once)
+  local family=$1 file=runs/results/budgets/$1
+  if [[ ! -s $file ]]; then
+    local job=${PILOT_JOB[$family]}
+    run_and_report "pilot-$family" "jobs/$job.yaml" \
+      --set "experiment.methods=[base]" --set "experiment.seeds=$SEEDS" \
+      --set "training.env_steps=${PILOT_STEPS[$family]}" --set experiment.held_out=false \
+      --set experiment.episodes=100 --set experiment.n_mc=20 >&2 || return 1
+    $PY scripts/converged_budget.py "runs/results/pilot-$family" > "$file" || return 1
+  fi
+  cat "$file"
+}
+
+for job in "${@:-${ORDER[@]}}"; do
+  family=${FAMILY[$job]}
+  steps=$(budget_of "$family") || { log "$job: pilot failed"; continue; }
+  log "$job: converged budget $steps env steps per full-data policy (pilot-$family)"
+  args=(--set "experiment.seeds=$SEEDS" --set "training.env_steps=$steps"
+        --set tree.budget=proportional --set "tree.min_node_steps=$((steps / 4))")
+  for kv in ${EXTRA[$job]:-}; do args+=(--set "$kv"); done
+  run_and_report "$job" "jobs/$job.yaml" "${args[@]}"
+  if [[ " ${NOPRUNE[*]} " == *" $job "* ]]; then
+    run_and_report "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
+  fi
 done
+$PY scripts/results_index.py docs/results

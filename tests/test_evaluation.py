@@ -8,14 +8,14 @@ from scipy import stats
 
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
-from ctxtree.experiments.statistics import (
+from ctxtree.job import load_job
+from ctxtree.statistics import (
     Estimate,
     composite_value,
     mean_se,
     paired_comparison,
     welch_from_estimates,
 )
-from ctxtree.job import load_job
 from ctxtree.training.rollout import paired_episode_set, run_episodes
 
 from conftest import JOBS

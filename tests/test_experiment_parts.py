@@ -12,8 +12,8 @@ from ctxtree.envs.contexts import sample_contexts
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.experiments.protocols import paper_episodes
 from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, methods_of
-from ctxtree.experiments.statistics import cluster_quality
 from ctxtree.job import load_job, parse_job
+from ctxtree.statistics import cluster_quality
 from ctxtree.training.rollout import Episode, run_episodes
 from ctxtree.tree.trial import node_budget
 

@@ -14,6 +14,7 @@ LAYERS: dict[str, int] = {
     "config": 0,
     "run_dir": 1,
     "ray_session": 1,
+    "statistics": 1,
     "envs": 2,
     "models": 3,
     "training": 4,
@@ -89,7 +90,8 @@ def test_acting_does_not_import_statistics():
     graph = _graph()
     for src in graph:
         if src.startswith("ctxtree.training"):
-            assert not any(d.startswith("ctxtree.experiments") for d in graph[src]), src
+            banned = ("ctxtree.experiments", "ctxtree.statistics")
+            assert not any(d.startswith(banned) for d in graph[src]), src
 
 
 def test_no_import_cycle():

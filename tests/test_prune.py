@@ -7,8 +7,8 @@ import numpy as np
 import yaml
 
 from ctxtree.config import JobConfig
-from ctxtree.experiments.statistics import PairedComparison
 from ctxtree.job import load_job, parse_job
+from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
 from ctxtree.tree.prune import beats_parent, judged_parents

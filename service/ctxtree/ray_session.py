@@ -50,6 +50,9 @@ def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
         return address
     with _loopback_only():
         ray.init(
+            # "local": a new Ray even when a `ray start` cluster runs on this machine (a bare
+            # ray.init() would join it, and refuse num_cpus)
+            address="local",
             num_cpus=num_cpus,
             include_dashboard=False,
             runtime_env=runtime_env,

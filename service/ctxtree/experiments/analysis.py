@@ -15,7 +15,8 @@ import numpy as np
 import pandas as pd
 
 from ctxtree.experiments.methods import ordered
-from ctxtree.experiments.statistics import (
+from ctxtree.run_dir import JOB_FILE, RunDir
+from ctxtree.statistics import (
     Estimate,
     cluster_quality,
     composite_value,
@@ -24,7 +25,6 @@ from ctxtree.experiments.statistics import (
     paired_comparison,
     welch_from_estimates,
 )
-from ctxtree.run_dir import JOB_FILE, RunDir
 
 REFERENCE = "algo1"
 

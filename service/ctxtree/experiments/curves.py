@@ -130,3 +130,25 @@ def flattening_budget(env_steps: np.ndarray, returns: np.ndarray, *, share: floa
     if gain <= 0:
         return float(xs[0])
     return float(xs[np.argmax(smooth >= smooth[0] + share * gain)])
+
+
+def converged_budget(run_dir: str, *, share: float = 0.9, step: int = 10_000) -> int:
+    """The budget a comparison should train with: where pi_base's mean learning curve (over
+    seeds, the later of its F0 and F1 critics) has made ``share`` of its gain, rounded up to
+    ``step`` env steps. ``run_dir`` is a pilot experiment that trained ``base``/``base-f1``
+    well past that point (``scripts/reproduce.sh`` runs one per env family).
+
+    Raises:
+        ValueError: the run has no finished base curve.
+    """
+    from ctxtree.experiments.analysis import load_experiment
+
+    data = load_experiment(run_dir)
+    curves = method_curves(run_dir, ["base", "base-f1"], data.cells)
+    if curves.empty:
+        raise ValueError(f"{run_dir}: no finished pi_base learning curve")
+    points = []
+    for _, c in curves.groupby("method"):
+        mean = c.groupby("env_steps")["return_mean"].mean()
+        points.append(flattening_budget(mean.index.to_numpy(), mean.to_numpy(), share=share))
+    return int(-(-max(points) // step) * step)

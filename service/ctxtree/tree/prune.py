@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.experiments.statistics import PairedComparison, paired_comparison
 from ctxtree.ray_session import on_this_node
+from ctxtree.statistics import PairedComparison, paired_comparison
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import Episode, episode_envs, paired_episode_set, run_episodes
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
