@@ -23,7 +23,8 @@ demo: setup
 	$(PY) -m ctxtree run jobs/toy-comparison.yaml --run-dir runs/toy-comparison
 	$(PY) -m ctxtree report runs/toy-comparison
 
-# The seven results of docs/results/ (about 1.5 h on 2 CPUs).
+# The seven results of docs/results/ at converged budgets (pilots, 5 seeds, both critics;
+# several hours on 2 CPUs, resumable: rerun to continue).
 reproduce: setup
 	bash scripts/reproduce.sh
 

@@ -1,15 +1,17 @@
-"""Experiment time: the full Dummy-Pendulum comparison (pi_algo1, pi_base, pi_direct-cluster;
-N = 200 contexts) on this machine, end to end through ``ctxtree run``.
+"""Experiment time: the full Dummy-Pendulum comparison at a converged budget (every method,
+each baseline with the F0 and the F1 critic, 5 training seeds, N = 200 contexts) on this
+machine, end to end through ``ctxtree run``.
 
 Reports the wall time of the whole comparison (training, both protocols on training and
-held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets: < 30 min on 2
+held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets: < 60 min on 2
 CPUs, and Algorithm 1's env steps <= 2x pi_base's.
 
-    python bench/experiment_time.py [--set KEY=VALUE ...] [--repeats 2]
+    python bench/experiment_time.py [--steps N] [--set KEY=VALUE ...] [--repeats 1]
 
-The value is the median wall time over the repeats (min and all runs in details).
-
-Any ``--set`` is passed to ``ctxtree run`` (the defaults below give the budget measured).
+``--steps`` is the env steps per full-data policy: by default the converged budget that
+``scripts/reproduce.sh``'s Pendulum pilot found (``runs/results/budgets/pendulum``), else
+200k. The value is the median wall time over the repeats (min and all runs in details).
+Any ``--set`` is passed to ``ctxtree run`` after the defaults below.
 """
 
 from __future__ import annotations
@@ -29,13 +31,14 @@ from common import write_result
 
 ROOT = Path(__file__).resolve().parents[1]
 JOB = ROOT / "jobs" / "dummy-pendulum.yaml"
-DEFAULTS = [
-    "experiment.methods=[algo1,base,direct]",
-    "experiment.seeds=[0]",
-    "tree.max_depth=1",
-    "tree.budget=proportional",
-]
-TARGET_MIN, TARGET_RATIO = 30.0, 2.0
+DEFAULTS = ["experiment.seeds=[0,1,2,3,4]", "tree.budget=proportional"]
+PILOT_BUDGET = ROOT / "runs" / "results" / "budgets" / "pendulum"
+TARGET_MIN, TARGET_RATIO = 60.0, 2.0
+
+
+def default_steps() -> int:
+    """The Pendulum pilot's converged budget, else 200k env steps."""
+    return int(PILOT_BUDGET.read_text()) if PILOT_BUDGET.exists() else 200_000
 
 
 def run_once(run_dir: str, overrides: list[str]) -> float:
@@ -51,9 +54,15 @@ def run_once(run_dir: str, overrides: list[str]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", action="append", default=[], help="extra job overrides")
-    parser.add_argument("--repeats", type=int, default=2, help="full runs (fresh run dirs)")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per policy")
+    parser.add_argument("--repeats", type=int, default=1, help="full runs (fresh run dirs)")
     args = parser.parse_args()
-    overrides = DEFAULTS + args.set
+    steps_per_policy = args.steps or default_steps()
+    budget = [
+        f"training.env_steps={steps_per_policy}",
+        f"tree.min_node_steps={steps_per_policy // 4}",
+    ]
+    overrides = DEFAULTS + budget + args.set
     walls = []
     for _ in range(args.repeats):
         run_dir = tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
@@ -64,7 +73,8 @@ def main() -> None:
     minutes = statistics.median(walls) / 60
     path = write_result(
         name="experiment_time",
-        metric="wall time of the full Dummy-Pendulum comparison (3 methods, N=200), 2 CPUs",
+        metric="wall time of the full Dummy-Pendulum comparison (every method, both critics, "
+        "5 seeds, N=200) at a converged budget, 2 CPUs",
         value=round(minutes, 2),
         unit="min",
         target=f"< {TARGET_MIN:.0f} min and algo1 env steps <= {TARGET_RATIO:.0f}x pi_base",

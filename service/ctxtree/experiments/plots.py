@@ -15,9 +15,18 @@ from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.curves import clean_history
+from ctxtree.experiments.methods import MethodName
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
 
 MARKERS = "os^Dv<>P*X"
+FAMILY_COLOURS = {
+    "algo1": "black",
+    "base": "tab:blue",
+    "direct": "tab:orange",
+    "oracle": "tab:green",
+    "base_fair": "tab:purple",
+}
+"""One colour per method family; the F1-critic baselines are dashed."""
 DPI = 110
 
 
@@ -70,10 +79,10 @@ def context_scatter(contexts: ContextSet, assignments: dict[str, np.ndarray], pa
 def _steps(x: float, _pos: object = None) -> str:
     """Env steps as people read them: 0, 500, 20k, 1.5M."""
     if abs(x) >= 1e6:
-        return f"{x / 1e6:g}M"
+        return f"{x / 1e6:.3g}M"
     if abs(x) >= 1e3:
-        return f"{x / 1e3:g}k"
-    return f"{x:g}"
+        return f"{x / 1e3:.3g}k"
+    return f"{x:.3g}"
 
 
 def _steps_axis(ax) -> None:
@@ -111,27 +120,28 @@ def method_curves(
     *,
     title: str,
     labels: dict[str, str],
-    budget: float | None = None,
+    marks: dict[str, float] | None = None,
 ) -> Path:
     """Each method's learning curve: the mean over seeds, with the seeds' range as a band.
 
     Args:
         curves: rows of :func:`ctxtree.experiments.curves.method_curves` (one algorithm).
         labels: method name -> legend entry.
-        budget: env steps per policy the comparison trained with (a vertical line).
+        marks: vertical lines, name -> env steps (the budget, where pi_base flattens).
     """
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
     for method, g in curves.groupby("method", sort=False):
         by_step = g.groupby("env_steps")["return_mean"]
         mean, low, high = by_step.mean(), by_step.min(), by_step.max()
-        seeds = g["seed"].nunique()
-        (line,) = ax.plot(mean.index, mean.to_numpy(), lw=1.6, label=f"{labels[method]}")
-        if seeds > 1:
-            ax.fill_between(
-                mean.index, low.to_numpy(), high.to_numpy(), alpha=0.15, color=line.get_color()
-            )
-    if budget is not None:
-        ax.axvline(budget, color="0.3", ls=":", lw=1)
+        name = MethodName.parse(str(method))
+        colour = FAMILY_COLOURS[name.family]
+        style = "-" if name.family == "algo1" or name.critic == "f0" else "--"
+        width = 2.4 if name.family == "algo1" else 1.4
+        ax.plot(mean.index, mean.to_numpy(), style, color=colour, lw=width, label=labels[method])
+        if g["seed"].nunique() > 1:
+            ax.fill_between(mean.index, low.to_numpy(), high.to_numpy(), alpha=0.12, color=colour)
+    for (mark, x), style in zip((marks or {}).items(), (":", "-."), strict=False):
+        ax.axvline(x, color="0.3", ls=style, lw=1, label=f"{mark} ({_steps(x)})")
     seeds = curves["seed"].nunique()
     band = f"band: range over {seeds} seeds" if seeds > 1 else "one seed"
     ax.set(title=f"{title} ({band})", ylabel="mean training return (final policies)")

@@ -243,27 +243,28 @@ def _curve_sections(data: ExperimentData, store: TreeStore, report: Path) -> lis
     budget = job.tree.env_steps or job.training.env_steps
     sections = []
     for algo, c in curves.groupby("algorithm", sort=False):
+        marks, body = {"budget": float(budget)}, ""
+        base = c[c["method"] == next((m for m in methods if m.startswith("base")), "")]
+        if not base.empty:
+            mean = base.groupby("env_steps")["return_mean"].mean()
+            flat = flattening_budget(mean.index.to_numpy(), mean.to_numpy())
+            marks[f"{label(base['method'].iloc[0])}: 90% of its gain"] = flat
+            body = (
+                f"{label(base['method'].iloc[0])}'s mean curve makes 90% of its gain by "
+                f"{flat:,.0f} env steps; the comparison trains {budget:,} per policy"
+                + (
+                    " (past the flattening point)."
+                    if flat < budget * 0.9
+                    else " (still learning at the budget: not converged)."
+                )
+            )
         png = plots.method_curves(
             c,
             report / f"learning_{algo}.png",
             title=f"{algo}: learning curves",
             labels={m: label(m) for m in methods},
-            budget=budget,
+            marks=marks,
         )
-        body = ""
-        base = c[c["method"] == next((m for m in methods if m.startswith("base")), "")]
-        if not base.empty:
-            mean = base.groupby("env_steps")["return_mean"].mean()
-            flat = flattening_budget(mean.index.to_numpy(), mean.to_numpy())
-            body = (
-                f"{label(base['method'].iloc[0])}'s mean curve makes 90% of its gain by "
-                f"{flat:,.0f} env steps; the comparison trains {budget:,} per policy"
-                + (
-                    " (budget past the flattening point)."
-                    if flat < budget * 0.9
-                    else " (still learning at the budget: not converged)."
-                )
-            )
         sections.append(Section(f"{algo}: learning curves per method", body, [png.name]))
     return sections
 
