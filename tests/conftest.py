@@ -13,6 +13,11 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 ROOT = Path(__file__).resolve().parents[1]
 JOBS = ROOT / "jobs"
+ALL_METHODS = [
+    *("algo1", "base", "base-f1", "direct", "direct-f1", "oracle", "oracle-f1"),
+    *("base_fair", "base_fair-f1"),
+]
+"""Every method a comparison with true groups reports by default, in table order."""
 
 
 def feature(name: str, kind: str = "effective", n: int = 10, **law: Any) -> dict[str, Any]:

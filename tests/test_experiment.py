@@ -17,7 +17,7 @@ from ctxtree.experiments.baselines import load_baseline
 from ctxtree.run_dir import RunDir
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS
+from conftest import ALL_METHODS, JOBS
 
 CELL = "ppo-seed0"
 
@@ -127,17 +127,7 @@ def test_report_renders_tables_plots_and_index(experiment):
     report = run_dir / "report"
     for split in ("train", "held_out"):
         res = _results(run_dir, split)
-        assert list(res.index) == [
-            "algo1",
-            "base",
-            "base-f1",
-            "direct",
-            "direct-f1",
-            "oracle",
-            "oracle-f1",
-            "base_fair",
-            "base_fair-f1",
-        ]
+        assert list(res.index) == ALL_METHODS
         assert res[["value", "se", "paper_value", "paper_se"]].notna().all().all()
         assert res.drop(index="algo1")["p_paired"].notna().all()
     groups = pd.read_csv(report / "groups_train.csv")

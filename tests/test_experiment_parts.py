@@ -17,7 +17,7 @@ from ctxtree.statistics import cluster_quality
 from ctxtree.training.rollout import Episode, run_episodes
 from ctxtree.tree.trial import node_budget
 
-from conftest import JOBS, job_dict
+from conftest import ALL_METHODS, JOBS, job_dict
 
 
 def test_pearson_is_phi_for_two_by_two_and_zero_for_the_population_mix():
@@ -70,17 +70,7 @@ def test_methods_algorithms_and_seeds_make_the_cells():
     assert [c.name for c in cells_of(job)] == [
         f"{a}-seed{s}" for a in ("ppo", "a2c") for s in (0, 1, 2)
     ]
-    assert methods_of(job) == [
-        "algo1",
-        "base",
-        "base-f1",
-        "direct",
-        "direct-f1",
-        "oracle",
-        "oracle-f1",
-        "base_fair",
-        "base_fair-f1",
-    ]
+    assert methods_of(job) == ALL_METHODS
     one_critic = _with_experiment(methods=["algo1", "base"], baseline_architecture="f1")
     assert methods_of(parse_job(one_critic)) == ["algo1", "base-f1"]
     cj = cell_job(job, cells_of(job)[4])

@@ -47,8 +47,14 @@ def job_summary(job: JobConfig) -> str:
     tree = job.tree
     lines.append(
         f"tree       rule {tree.rule}, max depth {tree.max_depth}, budget {tree.budget}"
-        f", min cluster {tree.min_cluster_size}, clustering {job.clustering.method}"
-        f" ({job.clustering.metric} metric)"
+        + (f" (floor {tree.min_node_steps})" if tree.budget == "proportional" else "")
+        + f", min cluster {tree.min_cluster_size}, clustering {job.clustering.method}"
+        f" ({job.clustering.metric} metric), "
+        + (
+            f"prune on ({tree.prune_episodes} episodes per child, p < {tree.prune_alpha})"
+            if tree.prune
+            else "prune off"
+        )
     )
     if job.experiment is not None:
         from ctxtree.experiments.runner import cells_of, methods_of
