@@ -50,3 +50,21 @@ def test_chunks_add_up_continue_and_end_like_cartpole_episodes(runner):
     assert len(finished) > 20
     smoothed = runner.metrics.peek(EPISODE_RETURN_MEAN)  # over the last 20 episodes
     assert float(smoothed) == pytest.approx(float(np.mean(finished[-20:])))
+
+
+def test_training_seeds_do_not_share_sub_env_streams(ray_local):
+    """RLlib's seed + worker and gymnasium's seed + i would give seeds 0 and 1 the same
+    context draws on 15 of 16 sub-envs; each (seed, runner) now gets its own streams."""
+    rows, seeds = [], []
+    for seed in (0, 1):
+        job = load_job(JOBS / "dummy-cartpole.yaml", overrides=[f"training.seed={seed}"])
+        config = build_algorithm_config(job=job, contexts=sample_contexts(job.contexts))
+        algo = config.build_algo()
+        runner = algo.env_runner
+        seeds.append(runner._env_seeds())
+        runner.sample(num_timesteps=runner.num_envs, explore=True)
+        rows.append(np.array(runner.env.unwrapped.rows))
+        algo.stop()
+    assert len(set(seeds[0]) | set(seeds[1])) == 2 * len(seeds[0])
+    assert not np.array_equal(rows[0][1:], rows[1][:-1])  # no shifted copy
+    assert np.mean(rows[0] == rows[1]) < 0.5

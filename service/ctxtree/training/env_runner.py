@@ -92,8 +92,23 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         self._increase_sampled_metrics(ts, done)
         return episodes
 
+    def _env_seeds(self) -> list[int] | None:
+        """One seed per sub-env, independent across training seeds and runners.
+
+        RLlib seeds a runner's vector env with ``seed + worker_index`` and gymnasium gives
+        sub-env i ``seed + i``, so training seeds s and s + 1 would share all but one
+        sub-env stream (the same context draws and initial states), and runs of different
+        seeds would not be independent.
+        """
+        if self._seed is None:
+            return None
+        runner = [cast(int, self.config.seed), self.worker_index or 0]
+        runner.append(int(self.config.in_evaluation))
+        return [int(s) for s in np.random.SeedSequence(runner).generate_state(self.num_envs)]
+
     def _bulk_reset(self) -> None:
-        obs, _ = self._try_env_reset(seed=self._seed if self._needs_initial_reset else None)
+        seeds = self._env_seeds() if self._needs_initial_reset else None
+        obs, _ = self._try_env_reset(seed=cast(Any, seeds))  # a vector env takes a list
         self._needs_initial_reset = False
         self._bulk_obs = obs
         self._restarting = np.zeros(self.num_envs, dtype=bool)
