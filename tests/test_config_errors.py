@@ -86,6 +86,62 @@ CASES = {
         ),
         "contexts.features[0]",
     ),
+    # types are not coerced (strict schemas)
+    "bool for an int": (_set(_pend(), ["training", "env_steps"], True), "training.env_steps"),
+    "bool for depth": (_set(_pend(), ["tree"], {"max_depth": False}), "tree.max_depth"),
+    "string for an int": (_set(_pend(), ["training", "env_steps"], "40"), "training.env_steps"),
+    "bool for a float": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 0, "mean"], True),
+        "contexts.features[0].ranges[0].mean",
+    ),
+    "string ids": (
+        _set(_pend(), ["contexts", "features", 0, "ranges", 0, "ids"], ["0", "99"]),
+        "contexts.features[0].ranges[0].ids[0]",
+    ),
+    # bounds
+    "a billion contexts": (_set(_pend(), ["contexts", "n"], 10**9), "contexts.n"),
+    "negative contexts seed": (_set(_pend(), ["contexts", "seed"], -1), "contexts.seed"),
+    "seed past 2**32": (_set(_pend(), ["training", "seed"], 2**32), "training.seed"),
+    "negative clustering seed": (_set(_pend(), ["clustering"], {"seed": -1}), "clustering.seed"),
+    "negative width": (
+        _set(_pend(), ["training", "model"], {"hidden": [-64, 64]}),
+        "training.model.hidden[0]",
+    ),
+    "zero width": (
+        _set(_pend(), ["training", "model"], {"hidden": [0]}),
+        "training.model.hidden[0]",
+    ),
+    "env steps past 1e9": (_set(_pend(), ["training", "env_steps"], 10**10), "training.env_steps"),
+    "depth past 8": (_set(_pend(), ["tree"], {"max_depth": 9}), "tree.max_depth"),
+    "k past 64": (_set(_pend(), ["clustering"], {"k_max": 65}), "clustering.k_max"),
+    "a2c epochs": (
+        _set(_pend(), ["training", "a2c"], {"num_epochs": 3}),
+        "training.a2c.num_epochs",
+    ),
+    "a2c minibatches": (
+        _set(_pend(), ["training", "a2c"], {"minibatch_size": 64}),
+        "training.a2c.minibatch_size",
+    ),
+    "float32 overflow": (
+        _set(
+            _pend(),
+            ["contexts", "features", 1, "ranges", 0],
+            {"ids": [0, 49], "dist": "normal", "mean": 1e39, "std": 1.0},
+        ),
+        "not finite as float32",
+    ),
+    "uniform too wide": (
+        _set(
+            _pend(),
+            ["contexts", "features", 1, "ranges", 0],
+            {"ids": [0, 49], "dist": "uniform", "low": -1e308, "high": 1e308},
+        ),
+        "contexts.features[1].ranges[0]",
+    ),
+    # names
+    "name ..": (_set(_pend(), ["name"], ".."), "name"),
+    "name .": (_set(_pend(), ["name"], "."), "name"),
+    "name too long": (_set(_pend(), ["name"], "x" * 300), "at most 64 characters"),
 }
 
 
@@ -136,6 +192,36 @@ def test_yaml_is_never_evaluated(tmp_path, capsys):
     err = _run(tmp_path, text, capsys)
     assert "not valid YAML" in err
     assert not (tmp_path / "pwned").exists()
+
+
+PENDULUM_TEXT = (JOBS / "dummy-pendulum.yaml").read_text()
+YAML_CASES = {
+    "duplicate key": (PENDULUM_TEXT + "training: {env_steps: 5}\n", "duplicate key 'training'"),
+    "alias": ("a: &x [1]\nb: *x\n", "anchors and aliases"),
+    "alias bomb": (
+        "a: &a ['lol','lol']\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]\nc: &c [*b,*b,*b,*b,*b]\n",
+        "anchors and aliases",
+    ),
+    "python tag": ("!!python/object/apply:os.system ['true']\n", "not valid YAML"),
+}
+
+
+@pytest.mark.parametrize("name", list(YAML_CASES))
+def test_yaml_that_could_mislead_or_explode_is_refused(name, tmp_path, capsys):
+    text, needle = YAML_CASES[name]
+    err = _run(tmp_path, text, capsys)
+    assert needle in err and err.count("\n") == 1, err  # one line
+
+
+def test_not_utf8_and_too_large_files_are_refused(tmp_path, capsys):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    assert main(["validate", str(path)]) == 2
+    assert "not UTF-8" in capsys.readouterr().err
+    big = tmp_path / "big.yaml"
+    big.write_text(PENDULUM_TEXT + "#" * (2 << 20))
+    assert main(["validate", str(big)]) == 2
+    assert "larger than" in capsys.readouterr().err
 
 
 def test_not_a_mapping(tmp_path, capsys):

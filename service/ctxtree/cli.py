@@ -10,21 +10,28 @@ import argparse
 import logging
 import sys
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from ctxtree.config import ConfigError
+
+if TYPE_CHECKING:
+    from ctxtree.config import JobConfig
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from ctxtree.config.checks import check_tree
-    from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import load_job
-    from ctxtree.summary import job_summary
-    from ctxtree.training.algorithm import check_algorithm_config
 
     job = load_job(args.job, overrides=args.set)
     check_tree(job)
+    # RLlib's own check of the resolved config comes after the schema: a refusal above
+    # does not pay for importing Ray, RLlib and torch (seconds)
+    from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.summary import job_summary
+    from ctxtree.training.algorithm import check_algorithm_config
+
     check_algorithm_config(job, sample_contexts(job.contexts))
     print(job_summary(job))
     return EXIT_OK
@@ -37,7 +44,10 @@ def _cmd_contexts(args: argparse.Namespace) -> int:
 
     job = load_job(args.job)
     contexts = sample_contexts(job.contexts)
-    write_parquet(args.out, contexts.to_arrow(metadata={"ctxtree.job": job.name}))
+    try:
+        write_parquet(args.out, contexts.to_arrow(metadata={"ctxtree.job": job.name}))
+    except OSError as err:
+        raise ConfigError("--out", args.out, f"cannot write: {err.strerror or err}") from None
     print(f"wrote {len(contexts)} contexts of job {job.name} to {args.out}")
     return EXIT_OK
 
@@ -66,26 +76,56 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
+    return _run_job(job, run_dir, args.address)
+
+
+def _run_job(job: JobConfig, run_dir: str, address: str | None) -> int:
     if job.experiment is not None:
         from ctxtree.experiments.report import headline
         from ctxtree.experiments.runner import run_experiment
 
-        outcome = run_experiment(job, run_dir, address=args.address)
+        outcome = run_experiment(job, run_dir, address=address)
         print(headline(run_dir))
         return EXIT_OK if outcome.ok else EXIT_FAILED
     from ctxtree.tree.driver import run_job
     from ctxtree.tree.view import render_tree
 
-    tree = run_job(job, run_dir, address=args.address)
+    tree = run_job(job, run_dir, address=address)
     print(render_tree(run_dir))
     return EXIT_OK if tree.ok else EXIT_FAILED
 
 
+def _check_run_dir(run_dir: str, *, tree: bool = False) -> None:
+    """A run directory a reading command can work on (stored files that turn out unreadable
+    are named by :class:`ctxtree.run_dir.RunDir` as they are read).
+
+    Args:
+        tree: the command needs a tree (``nodes.parquet``), not an experiment.
+    """
+    from ctxtree.run_dir import open_run
+
+    run = open_run(run_dir)
+    if not run.exists("nodes.parquet"):
+        if run.read_job().experiment is None:
+            raise ConfigError("run_dir", run_dir, "holds a tree run but no nodes.parquet")
+        if tree:
+            raise ConfigError(
+                "run_dir", run_dir, "is an experiment; its trees are cells/<cell>/algo1"
+            )
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from ctxtree.experiments.report import write_report
 
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ConfigError("--out", args.out, "exists and is not a directory")
+    _check_run_dir(args.run_dir)
     try:
         index = write_report(args.run_dir, out=args.out)
+    except ConfigError:
+        raise
     except (FileNotFoundError, ValueError) as err:
         raise ConfigError("run_dir", args.run_dir, str(err)) from None
     print(f"wrote {index}")
@@ -95,6 +135,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_tree(args: argparse.Namespace) -> int:
     from ctxtree.tree.view import render_tree
 
+    _check_run_dir(args.run_dir, tree=True)
     print(render_tree(args.run_dir))
     return EXIT_OK
 
@@ -102,6 +143,7 @@ def _cmd_tree(args: argparse.Namespace) -> int:
 def _cmd_status(args: argparse.Namespace) -> int:
     from ctxtree.run_status import render_status
 
+    _check_run_dir(args.run_dir)
     print(render_status(args.run_dir, as_json=args.json))
     return EXIT_OK
 
@@ -110,9 +152,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from ctxtree.serving.app import serve_forever
     from ctxtree.tree.composite import CompositePolicy
 
+    _check_run_dir(args.run_dir, tree=True)  # refuse an unfinished tree before Ray starts
     try:
-        CompositePolicy.load(args.run_dir)  # refuse an unfinished tree before Ray starts
-    except (ValueError, OSError) as err:
+        CompositePolicy.load(args.run_dir)
+    except ConfigError:
+        raise
+    except ValueError as err:
         raise ConfigError("run_dir", args.run_dir, str(err)) from None
     serve_forever(
         args.run_dir, host=args.host, port=args.port, address=args.address, max_batch=args.max_batch
@@ -195,5 +240,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return func(args)
     except ConfigError as err:
-        print(f"ctxtree: invalid job: {err}", file=sys.stderr)
+        print(f"ctxtree: bad input: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

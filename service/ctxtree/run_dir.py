@@ -28,6 +28,8 @@ import pyarrow.parquet as pq
 from ctxtree.config import ConfigError, JobConfig
 
 SCHEMA_VERSION = "1"
+CORRUPT = (pa.ArrowException, json.JSONDecodeError, UnicodeDecodeError)
+"""What reading a truncated, byte-flipped or foreign stored file raises (with OSError)."""
 JOB_FILE = "job.json"
 CELLS = "cells"
 CELL_TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
@@ -119,7 +121,16 @@ class RunDir:
         self._atomic(name, lambda p: pq.write_table(table, p, filesystem=self.fs))
 
     def read_table(self, name: str) -> pa.Table:
-        return pq.read_table(self.path(name), filesystem=self.fs)
+        """A stored Parquet file.
+
+        Raises:
+            ConfigError: the file is missing, truncated, corrupt or not Parquet (its path
+                named, so every command reports it as bad input).
+        """
+        try:
+            return pq.read_table(self.path(name), filesystem=self.fs)
+        except (*CORRUPT, OSError) as err:
+            raise stored_file_error(self.path(name), err) from None
 
     def write_json(self, name: str, data: dict[str, Any]) -> None:
         blob = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
@@ -131,8 +142,15 @@ class RunDir:
         self._atomic(name, write)
 
     def read_json(self, name: str) -> dict[str, Any]:
-        with self.fs.open_input_stream(self.path(name)) as src:
-            return json.loads(src.read().decode())
+        """A stored JSON object (errors as :meth:`read_table`)."""
+        try:
+            with self.fs.open_input_stream(self.path(name)) as src:
+                data = json.loads(src.read().decode())
+        except (*CORRUPT, OSError) as err:
+            raise stored_file_error(self.path(name), err) from None
+        if not isinstance(data, dict):
+            raise ConfigError("stored file", self.path(name), "is not a JSON object")
+        return data
 
     # -- the job binding ------------------------------------------------------------------
     def check_job(self, job: JobConfig) -> bool:
@@ -206,3 +224,35 @@ class RunDir:
 
 def _startup_file(name: str) -> bool:
     return name in STARTUP_FILES or (name.startswith(".") and name.endswith(".tmp"))
+
+
+def stored_file_error(path: str, err: BaseException) -> ConfigError:
+    """One line naming a stored file that cannot be read, and why."""
+    first = str(err).splitlines()[0][:160] if str(err) else ""
+    return ConfigError("stored file", path, f"unreadable ({type(err).__name__}: {first})")
+
+
+def open_run(uri: str) -> RunDir:
+    """An existing run directory whose ``job.json`` reads as a ctxtree job.
+
+    Raises:
+        ConfigError: naming ``uri`` and what is wrong (missing, not a directory, no or an
+            unreadable job.json), before anything reads further.
+    """
+    run = RunDir(uri)
+    kind = run.fs.get_file_info(run.root).type
+    if kind == pafs.FileType.NotFound:
+        raise ConfigError("run_dir", uri, "does not exist")
+    if kind != pafs.FileType.Directory:
+        raise ConfigError("run_dir", uri, "is a file, not a run directory")
+    if not run.exists(JOB_FILE):
+        raise ConfigError("run_dir", uri, f"holds no {JOB_FILE}: not a ctxtree run directory")
+    try:
+        run.read_job()
+    except ConfigError:
+        raise
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(
+            "run_dir", uri, f"{JOB_FILE} is not ctxtree's ({type(err).__name__})"
+        ) from None
+    return run

@@ -4,11 +4,21 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
-from ctxtree.config.base import StrictSection
+from ctxtree.config.base import MAX_CONTEXTS, Seed, StrictSection
 
-IdRange = Annotated[tuple[int, int], Field(description="inclusive [first, last] context ids")]
+
+def _pair(value: object) -> object:
+    """YAML and JSON give ``[first, last]`` as a list; the schema keeps a tuple."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+IdRange = Annotated[
+    tuple[int, int],
+    BeforeValidator(_pair),
+    Field(description="inclusive [first, last] context ids"),
+]
 
 
 class RangeSpec(StrictSection):
@@ -99,9 +109,9 @@ class GroupSpec(StrictSection):
 class ContextsConfig(StrictSection):
     """The context set of the cMDP: N contexts sampled from per-feature distributions."""
 
-    n: int = Field(ge=1)
-    """Number of contexts N (ids 0..n-1)."""
-    seed: int = 0
+    n: int = Field(ge=1, le=MAX_CONTEXTS)
+    """Number of contexts N (ids 0..n-1), at most 1,000,000."""
+    seed: Seed = 0
     """Seed of the context sampler (same seed, same set)."""
     features: list[FeatureSpec] = Field(min_length=1)
     """Observed features, in context-vector order."""

@@ -15,5 +15,5 @@ class EnvConfig(StrictSection):
     family: Literal["pendulum", "cartpole", "acrobot", "asset_allocation", "toy"]
     """Env family: CARL Pendulum/CartPole/Acrobot, OR-Gym asset allocation, or the paper's
     Figure 2 toy env."""
-    max_episode_steps: int | None = Field(default=None, ge=1)
+    max_episode_steps: int | None = Field(default=None, ge=1, le=100_000)
     """Episode length cap; None keeps the base env's own (200 Pendulum, 500 CartPole/Acrobot)."""

@@ -7,7 +7,7 @@ from typing import Literal, get_args
 
 from pydantic import Field, field_validator
 
-from ctxtree.config.base import StrictSection
+from ctxtree.config.base import MAX_BATCH, Seed, StrictSection
 from ctxtree.config.training import Algorithm, Architecture
 
 Method = Literal["algo1", "base", "direct", "oracle", "base_fair"]
@@ -33,17 +33,17 @@ class ExperimentConfig(StrictSection):
     None: all of them (oracle only with groups)."""
     algorithms: list[Algorithm] | None = Field(default=None, min_length=1)
     """RLlib algorithms to compare (Table III); None: training.algorithm only."""
-    seeds: list[int] | None = Field(default=None, min_length=1)
+    seeds: list[Seed] | None = Field(default=None, min_length=1, max_length=100)
     """Training seeds, one full comparison each; None: training.seed only."""
-    episodes: int = Field(default=200, ge=2)
+    episodes: int = Field(default=200, ge=2, le=MAX_BATCH)
     """Paired protocol: episodes in the common, stratified evaluation set."""
-    n_mc: int = Field(default=100, ge=2)
+    n_mc: int = Field(default=100, ge=2, le=MAX_BATCH)
     """The paper's protocol: episodes per policy, contexts drawn from its own cluster."""
     held_out: bool = True
     """Also evaluate on a fresh context sample from the same distribution (unseen contexts)."""
-    held_out_seed: int | None = None
+    held_out_seed: Seed | None = None
     """Sampler seed of the held-out contexts; None: contexts.seed + 1."""
-    eval_seed: int = 12345
+    eval_seed: Seed = 12345
     """Seed of the evaluation episode sets (context draws and initial states)."""
     baseline_architecture: list[Architecture] = Field(
         default_factory=lambda: list(BASELINE_CRITICS), min_length=1

@@ -18,9 +18,10 @@ from ctxtree.config.tree import ClusteringConfig, TreeConfig
 class JobConfig(StrictSection):
     """A whole ctxtree job (the YAML file)."""
 
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
-    """Job name (letters, digits, ``_.-``); used in run directories and reports."""
-    description: str = ""
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+    """Job name: up to 64 letters, digits and ``_.-``, not starting with ``.`` (so never
+    ``.`` or ``..``); used in run directories and reports."""
+    description: str = Field(default="", max_length=10_000)
     """Free text shown by ``ctxtree validate``."""
     env: EnvConfig
     """The env family."""

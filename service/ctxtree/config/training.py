@@ -6,11 +6,13 @@ Shared hyperparameters live in ``training.common``; ``training.ppo``, ``training
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
-from ctxtree.config.base import StrictSection
+from ctxtree.config.base import MAX_WIDTH, Count, Seed, Steps, StrictSection
+
+Width = Annotated[int, Field(ge=1, le=MAX_WIDTH)]
 
 Algorithm = Literal["ppo", "a2c", "appo"]
 Architecture = Literal["f0", "f1"]
@@ -20,9 +22,9 @@ Architecture = Literal["f0", "f1"]
 class ModelConfig(StrictSection):
     """Network sizes shared by the F0 and F1 modules."""
 
-    hidden: list[int] = Field(default=[64, 64], min_length=1)
+    hidden: list[Width] = Field(default=[64, 64], min_length=1, max_length=8)
     """Hidden layer widths of the actor, the F0 critic and each F1 tower."""
-    embedding_dim: int = Field(default=8, ge=1)
+    embedding_dim: Width = 8
     """q: size of the F1 embeddings phi_s(s) and phi_c(c)."""
     activation: Literal["tanh", "relu"] = "tanh"
     """Hidden activation."""
@@ -40,11 +42,11 @@ class Hyperparameters(StrictSection):
     """Discount factor."""
     lambda_: float | None = Field(default=None, ge=0, le=1, alias="lambda")
     """GAE lambda (PPO, A2C) / V-trace lambda (APPO)."""
-    train_batch_size: int | None = Field(default=None, ge=1)
+    train_batch_size: Count | None = None
     """Env steps per training iteration."""
-    minibatch_size: int | None = Field(default=None, ge=1)
+    minibatch_size: Count | None = None
     """SGD minibatch size (PPO, APPO)."""
-    num_epochs: int | None = Field(default=None, ge=1)
+    num_epochs: int | None = Field(default=None, ge=1, le=1000)
     """SGD passes over each batch (PPO, APPO; A2C always does one step)."""
     entropy_coeff: float | None = Field(default=None, ge=0)
     """Entropy bonus coefficient."""
@@ -60,18 +62,29 @@ class Hyperparameters(StrictSection):
     -1000 (Pendulum) would otherwise be clamped to a constant, gradient-free loss."""
 
 
+class A2CHyperparameters(Hyperparameters):
+    """A2C's overrides: no epochs or minibatches (``common.*`` ones apply to PPO/APPO only)."""
+
+    @field_validator("num_epochs", "minibatch_size")
+    @classmethod
+    def _one_step(cls, value: int | None) -> int | None:
+        if value is not None:
+            raise ValueError("A2C takes one gradient step per batch (no epochs or minibatches)")
+        return value
+
+
 class TrainingConfig(StrictSection):
     """How every policy of the job is trained."""
 
     algorithm: Algorithm = "ppo"
     """RLlib algorithm: ppo, a2c (ctxtree's own, on the new API stack) or appo."""
-    env_steps: int = Field(default=20_000, ge=1)
+    env_steps: Steps = 20_000
     """Budget per policy in env steps (training stops at the first iteration reaching it)."""
-    seed: int = 0
+    seed: Seed = 0
     """Training seed (RLlib config.debugging(seed=...)); see README for what still varies."""
-    num_env_runners: int = Field(default=0, ge=0)
+    num_env_runners: int = Field(default=0, ge=0, le=1024)
     """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
-    num_envs_per_env_runner: int | None = Field(default=None, ge=1)
+    num_envs_per_env_runner: int | None = Field(default=None, ge=1, le=4096)
     """Vectorised env copies per runner (each seeded differently); default: ctxtree's
     defaults table per family and algorithm (``ctxtree.training.defaults``)."""
     architecture: Architecture = "f1"
@@ -82,7 +95,7 @@ class TrainingConfig(StrictSection):
     """Shared hyperparameters (unset fields take the env family's defaults)."""
     ppo: Hyperparameters = Hyperparameters()
     """Overrides for PPO."""
-    a2c: Hyperparameters = Hyperparameters()
+    a2c: A2CHyperparameters = A2CHyperparameters()
     """Overrides for A2C."""
     appo: Hyperparameters = Hyperparameters()
     """Overrides for APPO."""

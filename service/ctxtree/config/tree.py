@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ctxtree.config.base import StrictSection
+from ctxtree.config.base import MAX_BATCH, MAX_DEPTH, MAX_K, Count, Seed, Steps, StrictSection
 
 
 class ClusteringConfig(StrictSection):
@@ -14,19 +14,19 @@ class ClusteringConfig(StrictSection):
 
     method: Literal["kmeans", "dbscan"] = "kmeans"
     """kmeans (K fixed or chosen by the best silhouette) or dbscan."""
-    k: int | None = Field(default=None, ge=2)
+    k: int | None = Field(default=None, ge=2, le=MAX_K)
     """Fixed number of clusters for K-means; None chooses K in 2..k_max by silhouette."""
-    k_max: int = Field(default=4, ge=2)
+    k_max: int = Field(default=4, ge=2, le=MAX_K)
     """Largest K tried when choosing by silhouette."""
-    seed: int = 0
+    seed: Seed = 0
     """K-means seed."""
-    n_init: int = Field(default=10, ge=1)
+    n_init: int = Field(default=10, ge=1, le=1000)
     """K-means restarts."""
     dbscan_eps: float = Field(default=0.5, gt=0)
     """DBSCAN neighbourhood radius, in units of the embeddings' standard deviation."""
-    dbscan_min_samples: int = Field(default=5, ge=1)
+    dbscan_min_samples: Count = 5
     """DBSCAN core-point threshold."""
-    silhouette_sample: int = Field(default=5000, ge=100)
+    silhouette_sample: int = Field(default=5000, ge=100, le=MAX_BATCH)
     """Silhouettes are exact up to this many members, else computed on a seeded sample of
     this size (silhouettes cost O(N^2))."""
     metric: Literal["value", "raw"] = "value"
@@ -45,13 +45,13 @@ class TreeConfig(StrictSection):
     """The paper's threshold (rule: paper)."""
     threshold: float = Field(default=0.5, ge=-1, le=1)
     """Minimum silhouette of a node's own partition (rule: structure)."""
-    max_depth: int = Field(default=2, ge=0)
+    max_depth: int = Field(default=2, ge=0, le=MAX_DEPTH)
     """J: nodes at this depth never split (0: root only)."""
-    min_cluster_size: int = Field(default=5, ge=1)
+    min_cluster_size: Count = 5
     """A partition with a smaller child is not used."""
     init: Literal["scratch", "parent"] = "scratch"
     """Children start from scratch (the paper) or from their parent's weights."""
-    env_steps: int | None = Field(default=None, ge=1)
+    env_steps: Steps | None = None
     """Per-node budget; None uses training.env_steps."""
     budget: Literal["equal", "proportional"] = "equal"
     """equal: every node (and every baseline policy) gets the per-node budget (the paper);
@@ -62,14 +62,14 @@ class TreeConfig(StrictSection):
     node's own policy on the child's contexts (paired episodes); when no child is better
     with p < ``prune_alpha``, the split is undone (children kept as ``pruned``, the node is
     a leaf again and the composite routes to it)."""
-    prune_episodes: int = Field(default=100, ge=10)
+    prune_episodes: int = Field(default=100, ge=10, le=MAX_BATCH)
     """Paired episodes per child in that comparison (stratified by true group)."""
     prune_alpha: float = Field(default=0.05, gt=0, lt=1)
     """Significance a child must reach (two-sided paired t-test, child better)."""
-    min_node_steps: int = Field(default=1, ge=1)
+    min_node_steps: Steps = 1
     """Floor of a node's budget under ``budget: proportional`` (a cluster of 5% of the
     contexts would otherwise get 5% of the budget); at most the per-node budget."""
     stop_return: float | None = None
     """Optionally stop a node early once its smoothed return reaches this value."""
-    max_failures: int = Field(default=1, ge=0)
+    max_failures: int = Field(default=1, ge=0, le=100)
     """Tune retries of a failing trial before the node is marked failed."""

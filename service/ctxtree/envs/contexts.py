@@ -244,11 +244,35 @@ def _check_names(job: JobConfig) -> None:
         _claim(job, seen, name, f"contexts.fixed.{name}")
 
 
+def _check_draws(cfg: ContextsConfig) -> np.ndarray:
+    """Sample the features; every value must be finite as stored (float32), and a uniform's
+    width finite for numpy to draw it."""
+    for i, f in enumerate(cfg.features):
+        for j, r in enumerate(f.ranges):
+            if r.dist == "uniform" and not np.isfinite(cast(float, r.high) - cast(float, r.low)):
+                where = f"contexts.features[{i}].ranges[{j}]"
+                raise ConfigError(where, [r.low, r.high], "uniform range too wide to draw from")
+    with np.errstate(over="ignore"):
+        values = sample_features(cfg)
+        stored = values.astype(np.float32)
+    for j, f in enumerate(cfg.features):
+        bad = np.flatnonzero(~np.isfinite(stored[:, j]))
+        if bad.size:
+            k = int(bad[0])
+            raise ConfigError(
+                f"contexts.features[{j}]",
+                float(values[k, j]),
+                f"{f.name} of context {k} is not finite as float32 (|x| > 3.4e38; "
+                f"{bad.size} of {cfg.n} contexts)",
+            )
+    return values
+
+
 def _check_values(job: JobConfig) -> None:
     """Every simulator value each context would set lies inside its physical bounds."""
     cfg = job.contexts
     allowed = FAMILY_PARAMETERS[job.env.family]
-    values = sample_features(cfg)
+    values = _check_draws(cfg)
     params = _simulator_params(cfg, values)
     origin = {f.target: f"contexts.features[{i}]" for i, f in enumerate(cfg.features) if f.target}
     origin.update(

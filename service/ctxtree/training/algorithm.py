@@ -8,6 +8,7 @@ samples nothing (e.g. APPO asking for more CPUs than exist).
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -48,6 +49,10 @@ ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
     "appo": APPOConfig,
 }
 MODULES = {"f0": F0Module, "f1": F1Module}
+# RLlib's notice on every config ("You are running PPO on the new API stack!") is noise:
+# ctxtree only runs the new API stack. RLlib sets its logger's level when it is imported,
+# so this comes after the import.
+logging.getLogger("ray.rllib").setLevel(logging.ERROR)
 EVALUATE_ONLY_ON_REQUEST = 10**9
 MIN_STEPS_PER_ITERATION = 1000
 
