@@ -6,7 +6,10 @@ import pytest
 
 from ctxtree.config import ConfigError
 from ctxtree.config.training import Hyperparameters, TrainingConfig
+from ctxtree.job import parse_job
 from ctxtree.training.defaults import DEFAULTS, resolve_hyperparameters
+
+from conftest import job_dict
 
 
 def test_family_and_algorithm_entries_override_the_general_ones():
@@ -37,6 +40,9 @@ def test_the_jobs_values_win():
 
 
 def test_a2c_refuses_epochs_and_minibatches_in_the_job():
-    training = TrainingConfig(algorithm="a2c", a2c=Hyperparameters(num_epochs=4))
-    with pytest.raises(ConfigError, match=r"training\.a2c\.num_epochs"):
-        resolve_hyperparameters(training, "cartpole")
+    for name in ("num_epochs", "minibatch_size"):
+        with pytest.raises(ConfigError, match=rf"training\.a2c\.{name}"):
+            parse_job({**job_dict(), "training": {"a2c": {name: 4}}})
+    common = parse_job({**job_dict(), "training": {"common": {"num_epochs": 4}}})
+    a2c = common.training.model_copy(update={"algorithm": "a2c"})
+    assert resolve_hyperparameters(a2c, "pendulum").num_epochs == 1  # common.* is PPO/APPO's

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ctxtree.config import ConfigError
 from ctxtree.config.training import Hyperparameters, TrainingConfig
 
 NO_VF_CLIP = 1e6
@@ -78,8 +77,6 @@ OBS_SCALE: dict[str, list[float]] = {
     # Per-dimension divisors of the raw state (cash ~1000, prices ~10, holdings ~100).
     "asset_allocation": [1000.0, 10.0, 10.0, 10.0, 100.0, 100.0, 100.0],
 }
-A2C_FIXED = ("num_epochs", "minibatch_size")
-"""A2C takes one gradient step on the whole batch: these are not A2C's to set."""
 
 
 @dataclass(frozen=True)
@@ -102,24 +99,12 @@ class ResolvedHyperparameters:
 
 
 def resolve_hyperparameters(training: TrainingConfig, family: str) -> ResolvedHyperparameters:
-    """The hyperparameters ``training.algorithm`` gets on ``family``, defaults filled in.
-
-    Raises:
-        ConfigError: ``training.a2c`` sets what A2C does not have (epochs, minibatches).
-    """
+    """The hyperparameters ``training.algorithm`` gets on ``family``, defaults filled in."""
     algo = training.algorithm
     merged: dict[str, Any] = {}
     for key in (("*", "*"), ("*", algo), (family, "*"), (family, algo)):
         merged.update(DEFAULTS.get(key, {}))
-    override: Hyperparameters = getattr(training, algo)
-    if algo == "a2c":
-        for name in A2C_FIXED:
-            if getattr(override, name) is not None:
-                raise ConfigError(
-                    f"training.a2c.{name}",
-                    getattr(override, name),
-                    "A2C takes one gradient step on the whole batch (no epochs or minibatches)",
-                )
+    override: Hyperparameters = getattr(training, algo)  # a2c's has no epochs (schema)
     for section in (training.common, override):
         merged.update({k: v for k, v in section.model_dump().items() if v is not None})
     if training.num_envs_per_env_runner is not None:
