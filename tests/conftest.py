@@ -20,6 +20,20 @@ ALL_METHODS = [
 """Every method a comparison with true groups reports by default, in table order."""
 
 
+REFUSAL_TIMES: list[tuple[str, float]] = []
+"""(case, seconds) of every refusal the suite timed; summarised at the end of the run."""
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The suite's timing report of refusals (measured, not asserted: CI machines vary)."""
+    if REFUSAL_TIMES:
+        case, worst = max(REFUSAL_TIMES, key=lambda t: t[1])
+        terminalreporter.write_line(
+            f"refusals: {len(REFUSAL_TIMES)} timed, slowest {worst:.3f} s ({case}), "
+            f"median {sorted(t for _, t in REFUSAL_TIMES)[len(REFUSAL_TIMES) // 2]:.3f} s"
+        )
+
+
 def feature(name: str, kind: str = "effective", n: int = 10, **law: Any) -> dict[str, Any]:
     """A feature dict with one range covering ids 0..n-1 (constant 1.0 unless told)."""
     law = law or {"dist": "constant", "value": 1.0}

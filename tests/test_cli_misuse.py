@@ -65,7 +65,7 @@ def _refused(capsys, *argv: str) -> str:
     return err
 
 
-@pytest.mark.parametrize("verb", ["tree", "status", "report"])
+@pytest.mark.parametrize("verb", ["tree", "status", "report", "serve"])
 @pytest.mark.parametrize("case", list(DAMAGE))
 def test_damaged_run_directories_are_refused_naming_the_path(verb, case, stored, tmp_path, capsys):
     damage, needle = DAMAGE[case]

@@ -5,20 +5,25 @@ from __future__ import annotations
 import copy
 import subprocess
 import sys
+import time
 
 import pytest
 import yaml
 
 from ctxtree.cli import main
 
-from conftest import JOBS, feature, job_dict
+from conftest import JOBS, REFUSAL_TIMES, feature, job_dict
 
 
 def _run(tmp_path, data, capsys) -> str:
     path = tmp_path / "job.yaml"
     path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    start = time.perf_counter()
     assert main(["validate", str(path)]) == 2
-    return capsys.readouterr().err
+    REFUSAL_TIMES.append((tmp_path.name, time.perf_counter() - start))
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err  # one line
+    return err
 
 
 def _pend() -> dict:
@@ -145,6 +150,59 @@ CASES = {
 }
 
 
+# Every bounded or typed field, with values past its bounds and of the wrong type: the
+# refusal names exactly that field.
+FIELD_CASES: dict[tuple, list] = {
+    ("contexts", "n"): [0, -3, 10**6 + 1, True, "200", 2.5],
+    ("contexts", "seed"): [-1, 2**32, False, "0", 1.5],
+    ("training", "env_steps"): [0, 10**9 + 1, True, "1000", 1e3],
+    ("training", "seed"): [-5, 2**40, "1"],
+    ("training", "num_env_runners"): [-1, 1025, True],
+    ("training", "num_envs_per_env_runner"): [0, 4097, "4"],
+    ("training", "model", "embedding_dim"): [0, 4097, True],
+    ("training", "common", "lr"): [0, -1e-3, "1e-3", True],
+    ("training", "common", "gamma"): [0, 1.5, True],
+    ("training", "common", "train_batch_size"): [0, 10**6 + 1, "64"],
+    ("training", "common", "num_epochs"): [0, 1001],
+    ("training", "ppo", "clip_param"): [0, -0.2, "0.2"],
+    ("tree", "max_depth"): [-1, 9, True, "2"],
+    ("tree", "epsilon"): [-2, 2, "0.5"],
+    ("tree", "min_cluster_size"): [0, True],
+    ("tree", "prune_episodes"): [5, 10**6 + 1],
+    ("tree", "prune_alpha"): [0, 1, 1.5],
+    ("tree", "prune"): ["yes", 1],
+    ("tree", "min_node_steps"): [0, True],
+    ("tree", "rule"): ["magic", 1],
+    ("clustering", "k"): [1, 65, True],
+    ("clustering", "n_init"): [0, 1001],
+    ("clustering", "silhouette_sample"): [99],
+    ("clustering", "method"): ["spectral"],
+    ("experiment", "episodes"): [1, 10**6 + 1, True],
+    ("experiment", "n_mc"): [1, "100"],
+    ("experiment", "eval_seed"): [-1],
+    ("env", "max_episode_steps"): [0, 100_001, "200"],
+    ("name",): ["", "a b", "-x", "x/y", "é", 42],
+}
+FIELD_CASE_LIST = [(path, v) for path, values in FIELD_CASES.items() for v in values]
+
+
+def _nested(data: dict, path: tuple, value) -> dict:
+    data = copy.deepcopy(data)
+    node = data
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    node[path[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(("path", "value"), FIELD_CASE_LIST, ids=repr)
+def test_every_bounded_field_refuses_values_past_its_bounds_and_of_other_types(
+    path, value, tmp_path, capsys
+):
+    err = _run(tmp_path, _nested(_pend(), path, value), capsys)
+    assert f": {'.'.join(path)} = " in err, err
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_bad_job_is_refused_naming_the_field(name, tmp_path, capsys):
     data, needle = CASES[name]
@@ -237,12 +295,14 @@ def test_exit_code_from_a_real_process(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(_set(_pend(), ["contexts", "n"], -5)))
     out = tmp_path / "ctx.parquet"
+    start = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "ctxtree", "contexts", str(path), "--out", str(out)],
         capture_output=True,
         text=True,
         check=False,
     )
+    REFUSAL_TIMES.append(("a refusal in a fresh process", time.perf_counter() - start))
     assert proc.returncode == 2
     assert "contexts.n" in proc.stderr and proc.stdout == ""
     assert not out.exists()
