@@ -29,6 +29,10 @@ def _toy_job(tmp_path: Path, **tree) -> Path:
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 6000
     data["tree"] = {"max_depth": 2, "prune": False, **tree}
+    # K fixed at the toy's two true groups: at 6k env steps some seeds' critics also value
+    # c1's 1% effect and the silhouette then prefers K=3 (c2_high split by c1), which these
+    # tests of the tree's mechanics do not need
+    data["clustering"] = {"k": 2}
     path = tmp_path / "toy.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

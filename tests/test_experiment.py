@@ -176,4 +176,4 @@ def test_report_of_a_plain_tree_run(experiment, tmp_path):
         p.name for p in tmp_path.iterdir()
     }
     bad = _ctxtree("report", str(tmp_path / "nothing"))
-    assert bad.returncode == 2 and "no job.json" in bad.stderr
+    assert bad.returncode == 2 and "does not exist" in bad.stderr
