@@ -177,3 +177,21 @@ def test_report_of_a_plain_tree_run(experiment, tmp_path):
     }
     bad = _ctxtree("report", str(tmp_path / "nothing"))
     assert bad.returncode == 2 and "does not exist" in bad.stderr
+
+
+def test_report_of_a_budget_pilot_with_pi_base_only(tmp_path):
+    """scripts/reproduce.sh's pilots train pi_base alone: no clustering to draw."""
+    run_dir = tmp_path / "pilot"
+    overrides = [
+        "experiment.methods=[base]",
+        "training.env_steps=2000",
+        "experiment.held_out=false",
+    ]
+    args = [a for o in overrides for a in ("--set", o)]
+    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = _ctxtree("report", str(run_dir))
+    assert report.returncode == 0, report.stderr[-3000:]
+    md = (run_dir / "report" / "report.md").read_text()
+    assert "learning curves per method" in md and "90% of its gain" in md
+    assert not list((run_dir / "report").glob("scatter_*.png"))

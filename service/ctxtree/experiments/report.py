@@ -284,7 +284,9 @@ def _cell_sections(
             keys = np.empty(len(contexts), dtype=object)
             keys[[order[int(c)] for c in part["context_id"]]] = part["policy"].to_numpy()
             panels[f"{label(method)} ({part['policy'].nunique()} clusters)"] = keys
-    images = [plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name]
+    images = []  # a pilot of pi_base alone has no clustering to draw
+    if panels:
+        images.append(plots.context_scatter(contexts, panels, report / f"scatter_{cell}.png").name)
     cell_dir = store.run.cell(cell)
     histories: dict[str, pd.DataFrame] = {}
     labels: dict[str, str] = {}
