@@ -1,0 +1,181 @@
+"""Kill it anywhere: a small full comparison (a depth-2 tree, every baseline, both protocols,
+seeds 0-1) SIGKILLed at many points of its run by a seeded schedule, resumed after each.
+
+After every kill every stored file reads; every resume completes; no node finished before
+a kill is trained again (its stored trial start is unchanged); a finished cell's tables are
+not rewritten; and the final tables have what an uninterrupted run of the same job has.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
+
+from conftest import JOBS
+
+# Known failure, found by this test (2026-12-15): TreeStore.write_tree writes nodes.parquet
+# before members.parquet, each atomically but not together, so a kill between the two leaves
+# children in nodes.parquet without members; on resume their trials fail ("a contextual env
+# needs at least one context") and the cell is marked failed. The fix (members, embeddings
+# and history first, nodes.parquet last as the commit; read_tree ignoring rows of nodes it
+# does not hold) is the next step; strict: this marker must go when it passes.
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.xfail(strict=True, reason="write_tree is not atomic across its files"),
+]
+KILLS = 24
+STORE_WRITES = ["nodes.parquet", "embeddings.parquet", "episodes.parquet", "methods.parquet"]
+
+
+def _job(tmp_path: Path) -> Path:
+    data = yaml.safe_load((JOBS / "toy-comparison.yaml").read_text())
+    data["training"]["env_steps"] = 3000
+    data["tree"] = {"max_depth": 2, "prune": True}
+    data["experiment"] = {"seeds": [0, 1], "episodes": 40, "n_mc": 10}
+    path = tmp_path / "job.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _start(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
+    full = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0", **(env or {})}
+    return subprocess.Popen(
+        [sys.executable, "-m", "ctxtree", *args],
+        env=full,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _phase(stderr: str) -> str:
+    """Where the driver was, from its last progress line."""
+    lines = [x for x in stderr.splitlines() if x.startswith("[ctxtree")]
+    last = lines[-1] if lines else ""
+    for pattern, phase in [
+        (r"level 0: training|node 0: \d+ env", "root"),
+        (r"level [12]: training|node 0\.\S+: \d+ env", "mid-level"),
+        (r"node \S+: (split|leaf)", "embed/cluster/store"),
+        (r"baselines|node (base|direct|oracle)\S*: \d+", "baselines"),
+        (r"evaluating", "evaluation"),
+        (r"cell \d/\d", "between cells"),
+        (r"starting|resuming", "start"),
+    ]:
+        if re.search(pattern, last):
+            return phase
+    return "start" if not last else "other"
+
+
+def _stored_files_read(run_dir: Path) -> None:
+    for path in run_dir.rglob("*.parquet"):
+        if "tune" not in path.parts and not path.name.startswith("."):
+            pq.read_table(path)
+    for path in run_dir.rglob("job.json"):
+        json.loads(path.read_text())
+
+
+def _finished_nodes(run_dir: Path) -> dict[str, float]:
+    """(tree path, node id) -> trial start of every node stored as done or pruned."""
+    out = {}
+    for nodes in run_dir.rglob("nodes.parquet"):
+        if "tune" in nodes.parts:
+            continue
+        df = pd.read_parquet(nodes)
+        for _, row in df[df["status"].isin(["done", "pruned"])].iterrows():
+            out[f"{nodes.parent.relative_to(run_dir)}/{row['node_id']}"] = row["trial_start"]
+    return out
+
+
+def _cell_tables(run_dir: Path) -> dict[str, int]:
+    return (
+        {
+            str(p.relative_to(run_dir)): p.stat().st_mtime_ns
+            for p in (run_dir / "cells").rglob("methods.parquet")
+        }
+        if (run_dir / "cells").exists()
+        else {}
+    )
+
+
+def test_sigkill_anywhere_then_resume(tmp_path):
+    job = _job(tmp_path)
+    reference = tmp_path / "reference"
+    start = time.perf_counter()
+    ref = _start("run", str(job), "--run-dir", str(reference))
+    _, err = ref.communicate(timeout=1800)
+    assert ref.returncode == 0, err[-3000:]
+    ref_wall = time.perf_counter() - start
+
+    run_dir = tmp_path / "killed"
+    rng = np.random.default_rng(2026)
+    phases: Counter[str] = Counter()
+    finished: dict[str, float] = {}
+    cells: dict[str, int] = {}
+    for k in range(KILLS):
+        if k % 6 == 5:  # every sixth kill right after one of the store's writes
+            point = STORE_WRITES[(k // 6) % len(STORE_WRITES)]
+            env = {KILL_AFTER_WRITE_ENV: point}
+            proc = _start("run", str(job), "--run-dir", str(run_dir), env=env)
+            _, err = proc.communicate(timeout=1800)
+            where = f"after writing {point}"
+        else:
+            proc = _start("run", str(job), "--run-dir", str(run_dir))
+            time.sleep(float(rng.uniform(4.0, max(10.0, ref_wall / 10))))
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            _, err = proc.communicate(timeout=120)
+            where = _phase(err)
+        if proc.returncode == 0:
+            break  # the run finished before this kill's time
+        assert proc.returncode == -signal.SIGKILL, err[-3000:]
+        phases[where] += 1
+        _stored_files_read(run_dir)
+        now = _finished_nodes(run_dir)
+        assert {n: now[n] for n in finished} == finished, "a finished node was trained again"
+        finished = now
+        tables = _cell_tables(run_dir)
+        assert {c: tables[c] for c in cells} == cells, "a finished cell was rewritten"
+        cells = tables
+    final = _start("run", str(job), "--run-dir", str(run_dir))
+    _, err = final.communicate(timeout=1800)
+    assert final.returncode == 0, err[-3000:]
+    assert {n: _finished_nodes(run_dir)[n] for n in finished} == finished
+    report = _start("report", str(run_dir))
+    time.sleep(4)
+    if report.poll() is None:
+        os.killpg(report.pid, signal.SIGKILL)
+        phases["report"] += 1
+    report.communicate(timeout=120)
+    again = _start("report", str(run_dir))
+    _, err = again.communicate(timeout=600)
+    assert again.returncode == 0, err[-2000:]
+    assert (run_dir / "report" / "index.html").exists()
+
+    print(f"kill points ({sum(phases.values())}): {dict(phases)}")
+    assert sum(phases.values()) >= 20 and len(phases) >= 4, phases
+    for cell in ("ppo-seed0", "ppo-seed1"):
+        got = pd.read_parquet(run_dir / "cells" / cell / "episodes.parquet")
+        want = pd.read_parquet(reference / "cells" / cell / "episodes.parquet")
+        assert sorted(got["method"].unique()) == sorted(want["method"].unique())
+        key = ["method", "protocol", "split", "context_id", "episode_seed"]
+        paired = got[got["protocol"] == "paired"]
+        assert len(paired) == len(want[want["protocol"] == "paired"])
+        assert set(map(tuple, paired[key[3:]].values)) == set(
+            map(tuple, want[want["protocol"] == "paired"][key[3:]].values)
+        )
