@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +34,24 @@ def pytest_terminal_summary(terminalreporter) -> None:
             f"refusals: {len(REFUSAL_TIMES)} timed, slowest {worst:.3f} s ({case}), "
             f"median {sorted(t for _, t in REFUSAL_TIMES)[len(REFUSAL_TIMES) // 2]:.3f} s"
         )
+
+
+def ctxtree_process(*args: str, extra_env: dict[str, str] | None = None) -> subprocess.Popen:
+    """The real ``ctxtree`` CLI in its own process group (so a test can kill all of it)."""
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "RAY_USAGE_STATS_ENABLED": "0",
+        **(extra_env or {}),
+    }
+    return subprocess.Popen(
+        [sys.executable, "-m", "ctxtree", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def feature(name: str, kind: str = "effective", n: int = 10, **law: Any) -> dict[str, Any]:

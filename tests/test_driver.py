@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,7 +20,7 @@ from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 from ctxtree.training.policy import load_module
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS
+from conftest import JOBS, ctxtree_process
 
 
 def _toy_job(tmp_path: Path, **tree) -> Path:
@@ -38,22 +36,7 @@ def _toy_job(tmp_path: Path, **tree) -> Path:
     return path
 
 
-def _ctxtree(*args: str, extra_env: dict[str, str] | None = None) -> subprocess.Popen:
-    """The real ``ctxtree`` CLI in its own process group (so a test can kill all of it)."""
-    env = {
-        **os.environ,
-        "OMP_NUM_THREADS": "1",
-        "RAY_USAGE_STATS_ENABLED": "0",
-        **(extra_env or {}),
-    }
-    return subprocess.Popen(
-        [sys.executable, "-m", "ctxtree", *args],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+_ctxtree = ctxtree_process
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -26,7 +25,7 @@ import yaml
 
 from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 
-from conftest import JOBS
+from conftest import JOBS, ctxtree_process
 
 # Known failure, found by this test (2026-12-15): TreeStore.write_tree writes nodes.parquet
 # before members.parquet, each atomically but not together, so a kill between the two leaves
@@ -53,15 +52,7 @@ def _job(tmp_path: Path) -> Path:
 
 
 def _start(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen:
-    full = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0", **(env or {})}
-    return subprocess.Popen(
-        [sys.executable, "-m", "ctxtree", *args],
-        env=full,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    return ctxtree_process(*args, extra_env=env)
 
 
 def _phase(stderr: str) -> str:
