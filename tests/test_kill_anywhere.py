@@ -27,16 +27,7 @@ from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 
 from conftest import JOBS, ctxtree_process
 
-# Known failure, found by this test (2026-12-15): TreeStore.write_tree writes nodes.parquet
-# before members.parquet, each atomically but not together, so a kill between the two leaves
-# children in nodes.parquet without members; on resume their trials fail ("a contextual env
-# needs at least one context") and the cell is marked failed. The fix (members, embeddings
-# and history first, nodes.parquet last as the commit; read_tree ignoring rows of nodes it
-# does not hold) is the next step; strict: this marker must go when it passes.
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.xfail(strict=True, reason="write_tree is not atomic across its files"),
-]
+pytestmark = pytest.mark.slow
 KILLS = 24
 STORE_WRITES = ["nodes.parquet", "embeddings.parquet", "episodes.parquet", "methods.parquet"]
 

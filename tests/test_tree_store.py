@@ -10,7 +10,7 @@ import pytest
 from ctxtree.config import ConfigError
 from ctxtree.job import load_job
 from ctxtree.run_dir import RunDir
-from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
 
 from conftest import JOBS
 
@@ -43,6 +43,39 @@ def test_round_trip(tmp_path):
     meta = pq.read_schema(tmp_path / "run" / "nodes.parquet").metadata
     assert meta[b"ctxtree.schema_version"] == b"1"
     assert not list((tmp_path / "run").glob(".*tmp"))
+
+
+@pytest.mark.parametrize("files_written", [0, 1, 2, 3])
+def test_a_write_killed_between_its_files_leaves_the_previous_tree(tmp_path, files_written):
+    """A kill after ``files_written`` of write_tree's four files: the old nodes, consistent."""
+    store = TreeStore(str(tmp_path / "run"))
+    old = _state()
+    store.write_tree(old)
+    new = _state()
+    new.nodes["0.0"].status = NodeStatus.DONE
+    new.nodes["0.0.0"] = NodeRecord("0.0.0", "0.0", 2, "ppo", n_contexts=1, members=[0])
+    new.embeddings["0.0"] = NodeEmbeddings(np.array([0, 2]), np.ones((2, 3), np.float32))
+    new.history.append(
+        {"node_id": "0.0.0", "iteration": 1, "env_steps": 5, "return_mean": 0.0, "wall_s": 0.1}
+    )
+    real_write = store.run.write_table
+    written = []
+
+    def killed_write(name, table):
+        if len(written) == files_written:
+            raise KeyboardInterrupt("SIGKILL stand-in")
+        written.append(name)
+        real_write(name, table)
+
+    store.run.write_table = killed_write
+    with pytest.raises(KeyboardInterrupt):
+        store.write_tree(new)
+    assert "nodes.parquet" not in written
+    back = TreeStore(str(tmp_path / "run")).read_tree()
+    assert set(back.nodes) == {"0", "0.0"}
+    assert back.nodes["0.0"].members == [0, 2] and back.nodes["0.0"].status == NodeStatus.PENDING
+    assert set(back.embeddings) <= set(back.nodes)
+    assert {h["node_id"] for h in back.history} <= set(back.nodes)
 
 
 def test_uri_form_works(tmp_path):

@@ -10,7 +10,9 @@ A tree's run directory (:class:`ctxtree.run_dir.RunDir`) holds:
   members from that node's own critic, and the child each member went to (null: no split);
 - ``history.parquet``  (node_id, iteration, env_steps, return_mean, wall_s): training curves.
 
-Each file is written atomically by the run directory; ``job.json`` is written last.
+Each file is written atomically by the run directory, ``nodes.parquet`` after the side
+tables it indexes (a kill between two writes leaves a readable tree); ``job.json`` is
+written last.
 """
 
 from __future__ import annotations
@@ -209,12 +211,12 @@ class TreeStore:
         return ContextSet.from_arrow(self.run.read_table("contexts.parquet"))
 
     def write_tree(self, state: TreeState) -> None:
-        """Write nodes, members, embeddings and history (each atomically)."""
+        """Write members, embeddings, history and then nodes (each file atomically).
+
+        ``nodes.parquet`` goes last: a kill between two writes leaves the previous nodes
+        with newer side tables, whose rows for nodes not yet stored :meth:`read_tree` ignores.
+        """
         nodes = list(state.nodes.values())
-        columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
-        rows = {c: [getattr(n, c) for n in nodes] for c in columns}
-        rows["status"] = [str(s) for s in rows["status"]]
-        self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
         self.run.write_table(
             "members.parquet",
             pa.table(
@@ -229,12 +231,20 @@ class TreeStore:
         self.run.write_table(
             "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
         )
+        columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
+        rows = {c: [getattr(n, c) for n in nodes] for c in columns}
+        rows["status"] = [str(s) for s in rows["status"]]
+        self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
 
     def has_tree(self) -> bool:
         return self.run.exists("nodes.parquet")
 
     def read_tree(self) -> TreeState:
-        """The stored tree (empty when nothing is stored yet)."""
+        """The stored tree (empty when nothing is stored yet).
+
+        Side-table rows of nodes that ``nodes.parquet`` does not hold yet are left out
+        (a write interrupted before its last file, see :meth:`write_tree`).
+        """
         if not self.has_tree():
             return TreeState()
         state = TreeState()
@@ -243,9 +253,12 @@ class TreeStore:
             state.nodes[row["node_id"]] = NodeRecord(**row)
         members = self.run.read_table("members.parquet").to_pydict()
         for node_id, cid in zip(members["node_id"], members["context_id"], strict=True):
-            state.nodes[node_id].members.append(int(cid))
-        state.embeddings = _embeddings_from_table(self.run.read_table("embeddings.parquet"))
-        state.history = self.run.read_table("history.parquet").to_pylist()
+            if node_id in state.nodes:
+                state.nodes[node_id].members.append(int(cid))
+        embeddings = _embeddings_from_table(self.run.read_table("embeddings.parquet"))
+        state.embeddings = {k: v for k, v in embeddings.items() if k in state.nodes}
+        history = self.run.read_table("history.parquet").to_pylist()
+        state.history = [h for h in history if h["node_id"] in state.nodes]
         return state
 
 
