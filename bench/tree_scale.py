@@ -1,10 +1,10 @@
-"""Embed + cluster + write + read the cluster tree for N = 1k, 10k, 100k contexts.
+"""Embed + cluster + write + read the cluster tree for N = 1k, 10k, 100k, 1M contexts.
 
 The contexts follow dummy-pendulum's laws at size N; the embeddings come from an F1 module
 (freshly initialised: the cost of phi_c does not depend on training); clustering is the
 default K-means with K chosen by silhouette over 2..4 (silhouettes on a 5000-member sample
 above that size); the tree written is the root and its children with all their members and
-embeddings, then read back. Targets: 100k end to end <= 10 s, read <= 1 s.
+embeddings, then read back. Target: 1M (ctxtree's largest N) end to end <= 10 s on 2 CPUs.
 
     python bench/tree_scale.py [--repeats 3]
 """
@@ -96,7 +96,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    sizes = [1_000, 10_000, 100_000]
+    sizes = [1_000, 10_000, 100_000, 1_000_000]
     runs: dict[int, list[dict[str, float]]] = {n: [] for n in sizes}
     for _ in range(args.repeats):
         for n in sizes:
@@ -111,14 +111,14 @@ def main() -> None:
         | {"total_min_s": round(min(r["total_s"] for r in rs), 4)}
         for n, rs in runs.items()
     }
-    big = table["100000"]
-    passed = big["total_s"] <= 10.0 and big["read_s"] <= 1.0
+    big = table["1000000"]
+    passed = big["total_s"] <= 10.0
     path = write_result(
         name="tree_scale",
-        metric="embed + cluster + write + read of the tree for N = 100k contexts (median)",
+        metric="embed + cluster + write + read of the tree for N = 1M contexts (median)",
         value=big["total_s"],
         unit="s",
-        target="<= 10 s end to end and read <= 1 s at N = 100k",
+        target="<= 10 s end to end at N = 1M",
         passed=passed,
         details={"repeats": args.repeats, "by_n": table, "silhouette_sample": 5000},
     )

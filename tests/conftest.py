@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import socket
 import subprocess
 import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +60,98 @@ def ctxtree_process(*args: str, extra_env: dict[str, str] | None = None) -> subp
         text=True,
         start_new_session=True,
     )
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def post_json(url: str, payload: bytes) -> tuple[int, dict]:
+    """POST ``payload``; the status and the decoded JSON answer (also of an HTTP error)."""
+    req = urllib.request.Request(url, data=payload, method="POST")
+    try:
+        with urllib.request.urlopen(req, timeout=30) as resp:
+            return resp.status, json.loads(resp.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+@contextmanager
+def serving(run_dir: Any, *, max_batch: int = 512) -> Iterator[tuple[str, subprocess.Popen, dict]]:
+    """``ctxtree serve RUN_DIR`` on a free port: (base URL, process, its /tree answer)."""
+    port = free_port()
+    proc = ctxtree_process(
+        "serve", str(run_dir), "--port", str(port), "--max-batch", str(max_batch)
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                with urllib.request.urlopen(base + "/tree", timeout=5) as resp:
+                    tree = json.loads(resp.read())
+                break
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                # not listening yet, or the proxy is up and the replica is still starting
+                assert time.time() < deadline and proc.poll() is None, proc.stderr.read()
+                time.sleep(1)
+        yield base, proc, tree
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+S3_BUCKET = "ctxtree-test"
+
+
+@pytest.fixture(scope="module")
+def s3(tmp_path_factory) -> Iterator[str]:
+    """A moto S3 server for this module, with one bucket; yields the bucket's URI.
+
+    Reached as any S3 store is, through the standard AWS environment variables, which
+    pyarrow's S3 filesystem (so Tune's storage and RLlib's checkpoints) reads.
+    """
+    import boto3
+    from botocore.exceptions import EndpointConnectionError
+
+    port = free_port()
+    log = (tmp_path_factory.mktemp("moto") / "server.log").open("w")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    env = pytest.MonkeyPatch()
+    for key, value in {
+        "AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}",
+        "AWS_ACCESS_KEY_ID": "ctxtree",
+        "AWS_SECRET_ACCESS_KEY": "ctxtree",
+        "AWS_DEFAULT_REGION": "us-east-1",
+    }.items():
+        env.setenv(key, value)
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                boto3.client("s3").create_bucket(Bucket=S3_BUCKET)
+                break
+            except EndpointConnectionError:  # not listening yet
+                assert time.time() < deadline and server.poll() is None, "moto did not start"
+                time.sleep(0.5)
+        yield f"s3://{S3_BUCKET}"
+    finally:
+        env.undo()
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=30)
+        log.close()
 
 
 def feature(name: str, kind: str = "effective", n: int = 10, **law: Any) -> dict[str, Any]:

@@ -12,9 +12,9 @@ from ctxtree.cli import main
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.tree.driver import _new_tree
-from ctxtree.tree.store import TreeStore
+from ctxtree.tree.store import NodeStatus, TreeStore
 
-from conftest import JOBS
+from conftest import JOBS, ctxtree_process
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +85,24 @@ def test_paths_that_are_not_run_directories_are_refused(verb, tmp_path, capsys):
     assert "no job.json" in _refused(capsys, verb, str(tmp_path))
 
 
+@pytest.mark.parametrize(
+    ("args", "needle"), [(["--watch", "0"], "--watch"), (["--watch", "--json"], "--json")]
+)
+def test_bad_watch_options_are_refused(args, needle, stored, capsys):
+    assert needle in _refused(capsys, "status", str(stored), *args)
+
+
+def test_watching_a_finished_run_prints_it_once_and_returns(stored, tmp_path, capsys):
+    run_dir = _copy(stored, tmp_path, lambda d: None)
+    store = TreeStore(str(run_dir))
+    state = store.read_tree()
+    state.nodes["0"].status = NodeStatus.FAILED
+    store.write_tree(state)
+    assert main(["status", str(run_dir), "--watch", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("-- ") == 1 and "1 failed" in out
+
+
 def test_outputs_of_the_wrong_kind_are_refused(stored, tmp_path, capsys):
     err = _refused(capsys, "contexts", str(JOBS / "demo-toy.yaml"), "--out", str(tmp_path))
     assert "--out" in err
@@ -101,6 +119,15 @@ def test_a_refusal_is_quick_and_a_validate_is_quiet(tmp_path, capsys):
     _refused(capsys, "validate", str(bad))
     assert main(["validate", str(JOBS / "demo-toy.yaml")]) == 0
     assert capsys.readouterr().err == ""  # no RLlib notice
+
+
+@pytest.mark.parametrize("job", ["contextual-asset-allocation", "dummy-pendulum"])
+def test_validate_in_a_fresh_process_prints_no_library_banner(job):
+    """Import-time notices (old gym's "unmaintained" banner under OR-Gym, CARL's warnings)."""
+    proc = ctxtree_process("validate", str(JOBS / f"{job}.yaml"))
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and err == "", err
+    assert f"job        {job}" in out
 
 
 @pytest.mark.parametrize("case", ["truncated nodes", "byte-flipped nodes", "garbage job.json"])

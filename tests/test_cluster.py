@@ -15,6 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from ctxtree.tree.store import TreeStore
+
 from conftest import ROOT
 
 SCRIPT = ROOT / "deploy" / "local_cluster.sh"
@@ -48,7 +50,7 @@ def _ray(env, *args: str, timeout: float = 900) -> subprocess.CompletedProcess:
     )
 
 
-def _submit(env, run_dir: Path, *extra: str) -> subprocess.CompletedProcess:
+def _submit(env, run_dir: Path | str, *extra: str) -> subprocess.CompletedProcess:
     return _ray(
         env,
         "job",
@@ -99,6 +101,22 @@ def test_submitted_job_builds_the_tree_on_both_nodes(cluster, tmp_path):
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert (nodes.status == "done").all() and len(nodes) == 3
     assert nodes.loc["0.0", "ray_node_id"] != nodes.loc["0.1", "ray_node_id"]
+
+
+def test_a_submitted_job_keeps_its_run_and_tune_storage_in_the_bucket(cluster, s3):
+    _, env = cluster
+    uri = f"{s3}/cluster-run"
+    aws = {k: v for k, v in os.environ.items() if k.startswith("AWS_")}
+    runtime_env = json.dumps({"env_vars": aws})  # the standard variables, for every node
+    proc = _submit(env, uri, "--runtime-env-json", runtime_env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    nodes = TreeStore(uri).read_tree().nodes
+    assert set(nodes) == {"0", "0.0", "0.1"}
+    assert all(n.status == "done" for n in nodes.values())
+    assert nodes["0.0"].ray_node_id != nodes["0.1"].ray_node_id  # one trial on the worker
+    for node in nodes.values():  # written by the trial's node, read back by the driver
+        assert node.checkpoint.startswith(f"{uri}/tune/level-{node.depth}/")
+    assert TreeStore(uri).run.local_path() is None
 
 
 def test_requests_without_the_token_are_refused(cluster):

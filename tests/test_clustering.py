@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sklearn.metrics import adjusted_rand_score
 
 from ctxtree.config.tree import ClusteringConfig, TreeConfig
+from ctxtree.tree import clustering
 from ctxtree.tree.clustering import partition
 from ctxtree.tree.split_rule import decide_split
 
@@ -24,6 +26,19 @@ def test_two_clear_blobs_split_in_two():
 def test_three_blobs_give_k3():
     part = partition(blobs((0, 0), (5, 5), (0, 5)), ClusteringConfig(k_max=6))
     assert part.k == 3
+
+
+def test_a_node_above_the_fit_sample_is_fitted_on_a_sample_and_every_member_assigned(
+    monkeypatch,
+):
+    x = blobs((0, 0), (5, 5), (0, 5), n=2000, std=0.5)
+    whole = partition(x, ClusteringConfig(silhouette_sample=6000))
+    monkeypatch.setattr(clustering, "FIT_SAMPLE", 300)
+    sampled = partition(x, ClusteringConfig(silhouette_sample=6000))
+    assert sampled.k == whole.k == 3 and len(sampled.labels) == len(x)
+    assert adjusted_rand_score(whole.labels, sampled.labels) == 1.0
+    # the same members per cluster, so the same centres (up to the clusters' order)
+    np.testing.assert_allclose(np.sort(sampled.centroids, 0), np.sort(whole.centroids, 0))
 
 
 def test_fixed_k_is_used():

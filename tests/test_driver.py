@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 from pathlib import Path
@@ -106,6 +107,16 @@ def test_files_have_a_schema_version_and_read_in_duckdb(toy_run):
     assert not list(run_dir.glob(".*.tmp"))
 
 
+def test_the_output_is_ctxtree_s_own_and_tensorboard_reads_the_run_dir(toy_run):
+    run_dir, out, err = toy_run
+    for noise in ("Configuration for experiment", "View detailed", "WARNING", "Deprecat"):
+        assert noise not in out + err, noise
+    assert f"tensorboard --logdir {run_dir.resolve() / 'tune'}" in err
+    events = list((run_dir / "tune").rglob("events.out.tfevents.*"))
+    assert len(events) == 3  # one per node's trial, inside the run directory
+    assert all(b"return_mean" in e.read_bytes() for e in events)
+
+
 def test_tree_command_prints_the_tree(toy_run, capsys):
     run_dir, _, _ = toy_run
     assert main(["tree", str(run_dir)]) == 0
@@ -175,10 +186,16 @@ def test_sigkill_during_level_1_then_resume(tmp_path):
     ckpt_files = {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()}
     assert set(pd.read_parquet(run_dir / "nodes.parquet").status) == {"done", "pending"}
 
+    watch = _ctxtree("status", str(run_dir), "--watch", "0.5")  # follows the resumed run
     again = _ctxtree("run", str(job), "--run-dir", str(run_dir))
     _, err = again.communicate(timeout=900)
     assert again.returncode == 0, err[-3000:]
     assert "resuming" in err and "restoring interrupted level 1" in err
+    watched, _ = watch.communicate(timeout=60)  # it ends by itself once the run has finished
+    assert watch.returncode == 0
+    frames = watched.split("-- ")[1:]
+    assert len(frames) >= 2 and re.search(r"^0\.0\s+(pending|running) ", frames[0], re.M)
+    assert "3 done, 0 running, 0 pending" in frames[-1]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert (nodes.status == "done").all() and list(nodes.index) == ["0", "0.0", "0.1"]
     root_after = nodes.loc["0"]

@@ -3,14 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import socket
 import subprocess
 import sys
-import time
-import urllib.error
-import urllib.request
 
 import numpy as np
 import pytest
@@ -20,7 +14,7 @@ from ctxtree.serving.app import PayloadError, parse_act_payload
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS
+from conftest import JOBS, post_json, serving
 
 
 @pytest.fixture(scope="module")
@@ -95,52 +89,8 @@ def test_bad_payloads_are_refused(body, status, needle):
     assert err.value.status == status and needle in err.value.message
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _post(url: str, payload: bytes) -> tuple[int, dict]:
-    req = urllib.request.Request(url, data=payload, method="POST")
-    try:
-        with urllib.request.urlopen(req, timeout=30) as resp:
-            return resp.status, json.loads(resp.read())
-    except urllib.error.HTTPError as err:
-        return err.code, json.loads(err.read())
-
-
 def test_http_endpoint_matches_the_python_api(run_dir):
-    port = _free_port()
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "ctxtree",
-            "serve",
-            str(run_dir),
-            "--port",
-            str(port),
-            "--max-batch",
-            "512",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.time() + 180
-        while True:
-            try:
-                with urllib.request.urlopen(base + "/tree", timeout=5) as resp:
-                    tree = json.loads(resp.read())
-                break
-            except (urllib.error.URLError, ConnectionError, TimeoutError):
-                # not listening yet, or the proxy is up and the replica is still starting
-                assert time.time() < deadline and proc.poll() is None, proc.stderr.read()
-                time.sleep(1)
+    with serving(run_dir, max_batch=512) as (base, proc, tree):
         stored = TreeStore(str(run_dir)).read_tree()
         assert tree["leaves"] == sorted(n.node_id for n in stored.leaves())
         assert tree["context_dim"] == 2 and tree["obs_shape"] == [3]
@@ -149,7 +99,7 @@ def test_http_endpoint_matches_the_python_api(run_dir):
         obs = rng.uniform(size=(64, 3)).astype(np.float32)
         ctx = np.concatenate([rng.normal([-5, 4], 0.2, (32, 2)), rng.normal([5, 5], 0.2, (32, 2))])
         ctx = ctx.astype(np.float32)
-        status, answer = _post(
+        status, answer = post_json(
             base + "/act", json.dumps({"obs": obs.tolist(), "context": ctx.tolist()}).encode()
         )
         assert status == 200
@@ -161,14 +111,8 @@ def test_http_endpoint_matches_the_python_api(run_dir):
             (b'{"obs": [[1, 2]], "context": [[1, 2]]}', 422),
             (json.dumps({"obs": [[0, 0, 0]] * 600, "context": [[0, 0]] * 600}).encode(), 413),
         ]:
-            assert _post(base + "/act", body)[0] == code
+            assert post_json(base + "/act", body)[0] == code
         one = json.dumps({"obs": [[0.5, 0.5, 0.0]], "context": [[-5.0, 4.0]]}).encode()
-        answered = sum(_post(base + "/act", one)[0] == 200 for _ in range(1000))
+        answered = sum(post_json(base + "/act", one)[0] == 200 for _ in range(1000))
         assert answered == 1000
         assert proc.poll() is None  # still serving after the bad payloads and the load
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)

@@ -7,7 +7,9 @@ started). Results go to stdout; logs and errors go to stderr.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -141,10 +143,20 @@ def _cmd_tree(args: argparse.Namespace) -> int:
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
-    from ctxtree.run_status import render_status
+    from ctxtree.run_status import render_status, watch_status
 
+    if args.watch is not None and not (0.1 <= args.watch <= 3600):
+        raise ConfigError("--watch", args.watch, "must be between 0.1 and 3600 seconds")
+    if args.watch is not None and args.json:
+        raise ConfigError("--json", True, "cannot be combined with --watch")
     _check_run_dir(args.run_dir)
-    print(render_status(args.run_dir, as_json=args.json))
+    if args.watch is None:
+        print(render_status(args.run_dir, as_json=args.json))
+        return EXIT_OK
+    with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C stops the watching, not the run
+        watch_status(
+            args.run_dir, interval=args.watch, stream=sys.stdout, redraw=sys.stdout.isatty()
+        )
     return EXIT_OK
 
 
@@ -205,6 +217,15 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("status", help="which nodes are done, running, pending or failed")
     p.add_argument("run_dir", help="run directory or URI")
     p.add_argument("--json", action="store_true", help="one JSON object per node")
+    p.add_argument(
+        "--watch",
+        type=float,
+        nargs="?",
+        const=2.0,
+        default=None,
+        metavar="SECONDS",
+        help="refresh every SECONDS (default 2) until the run has finished; Ctrl-C stops",
+    )
     p.set_defaults(func=_cmd_status)
     p = sub.add_parser("serve", help="serve a run's composite policy over HTTP (Ray Serve)")
     p.add_argument("run_dir", help="run directory or URI of a finished run")
@@ -227,9 +248,16 @@ def _add_set(p: argparse.ArgumentParser) -> None:
 
 
 def _quiet_libraries() -> None:
-    """Keep RLlib's per-build notices ("running on the new API stack") out of the logs."""
-    for name in ("ray.rllib", "ray.tune", "ray._private.worker"):
+    """Keep library notices out of the CLI's output; ctxtree prints its own progress.
+
+    RLlib's per-build notices ("running on the new API stack") and deprecation warnings of
+    its own internals, Ray's start-up lines, and Tune's "Configuration for experiment" box
+    per level (its new console output ignores ``verbose=0``; the classic one, chosen by
+    Ray's ``RAY_AIR_NEW_OUTPUT=0``, honours it). Errors still show.
+    """
+    for name in ("ray.rllib", "ray.tune", "ray._private.worker", "ray._common.deprecation"):
         logging.getLogger(name).setLevel(logging.ERROR)
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -53,6 +53,26 @@ def _as_uri(path: str) -> str:
     return path if "://" in path else Path(path).resolve().as_uri()
 
 
+# pyarrow filesystems' type names whose URI scheme differs.
+_SCHEMES = {"gcs": "gs"}
+
+
+def resolve(location: str | Path) -> tuple[pafs.FileSystem, str]:
+    """The filesystem and path inside it of a local path or a URI (``s3://``, ``gs://``)."""
+    return pafs.FileSystem.from_uri(_as_uri(str(location)))
+
+
+def location_of(path: str, fs: pafs.FileSystem) -> str:
+    """``path`` inside ``fs`` as ctxtree stores it: a local path, or a URI on object storage.
+
+    Tune's checkpoints name a path inside their filesystem (``bucket/run/...`` for S3);
+    without the scheme a later reader would look for it on local disk.
+    """
+    if isinstance(fs, pafs.LocalFileSystem):
+        return path
+    return f"{_SCHEMES.get(fs.type_name, fs.type_name)}://{path.lstrip('/')}"
+
+
 def write_parquet(path: str | Path, table: pa.Table) -> None:
     """Write one Parquet file atomically (any path or URI), with ctxtree's metadata."""
     parent, _, name = str(path).rstrip("/").rpartition("/")

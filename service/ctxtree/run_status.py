@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import asdict, dataclass
+from typing import TextIO
 
 import pyarrow.fs as pafs
 
@@ -108,11 +110,46 @@ def experiment_status(run_dir: str) -> list[NodeReport]:
     return out
 
 
-def render_status(run_dir: str, *, as_json: bool = False) -> str:
-    """The status table (or JSON lines) for a run directory (a tree or an experiment)."""
+def status_rows(run_dir: str) -> list[NodeReport]:
+    """Every node's (and for an experiment every cell part's) state, as it is now."""
     store = TreeStore(run_dir)
     tree = store.has_tree() or not store.run.exists(JOB_FILE)
-    rows = run_status(run_dir) if tree else experiment_status(run_dir)
+    return run_status(run_dir) if tree else experiment_status(run_dir)
+
+
+def finished(rows: list[NodeReport]) -> bool:
+    """Whether nothing is left to run (every row done, failed or pruned)."""
+    return bool(rows) and not any(r.status in ("pending", "running") for r in rows)
+
+
+def render_status(run_dir: str, *, as_json: bool = False) -> str:
+    """The status table (or JSON lines) for a run directory (a tree or an experiment)."""
+    return render_rows(run_dir, status_rows(run_dir), as_json=as_json)
+
+
+def watch_status(run_dir: str, *, interval: float, stream: TextIO, redraw: bool) -> None:
+    """Print the status every ``interval`` seconds until the run has finished.
+
+    On a terminal (``redraw``) the table is redrawn in place; otherwise (a log, a pipe) it
+    is printed again only when it changed, under the time it was read.
+    """
+    shown = None
+    while True:
+        rows = status_rows(run_dir)
+        table = render_rows(run_dir, rows, as_json=False)
+        if redraw:
+            stream.write(f"\x1b[H\x1b[J{time.strftime('%H:%M:%S')}  {run_dir}\n{table}\n")
+        elif table != shown:
+            stream.write(f"-- {time.strftime('%H:%M:%S')}\n{table}\n")
+        stream.flush()
+        shown = table
+        if finished(rows):
+            return
+        time.sleep(interval)
+
+
+def render_rows(run_dir: str, rows: list[NodeReport], *, as_json: bool) -> str:
+    """The status table (or JSON lines) of ``rows``."""
     if as_json:
         return "\n".join(json.dumps(asdict(r)) for r in rows)
     if not rows:

@@ -11,15 +11,21 @@ final wealth (cash + holdings at market price) at the last period, 0 before.
 
 from __future__ import annotations
 
+import contextlib
+import io
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from or_gym.envs.finance.portfolio_opt import PortfolioOptEnv
 
 from ctxtree.envs.base import ContextualEnv
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.envs.parameters import ASSET_ALLOCATION
+
+# OR-Gym imports the old ``gym`` package, which prints an "unmaintained" banner on import;
+# ctxtree only uses OR-Gym's simulator (wrapped on gymnasium below), so the banner is noise.
+with contextlib.redirect_stderr(io.StringIO()):
+    from or_gym.envs.finance.portfolio_opt import PortfolioOptEnv
 
 PERIODS = 10
 START_PRICE = 10.0

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import html
 import math
+import tempfile
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
+import pyarrow.fs as pafs
 
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments import plots
@@ -27,7 +29,7 @@ from ctxtree.experiments.analysis import (
 )
 from ctxtree.experiments.curves import flattening_budget, method_curves, tree_labels
 from ctxtree.experiments.methods import MethodName, label, ordered
-from ctxtree.run_dir import JOB_FILE
+from ctxtree.run_dir import JOB_FILE, resolve
 from ctxtree.tree.store import NodeStatus, TreeState, TreeStore
 
 
@@ -175,28 +177,34 @@ def headline(run_dir: str) -> str:
     return "\n".join(lines)
 
 
-def _report_dir(store: TreeStore, out: str | None) -> Path:
-    """``--out``, else ``<run_dir>/report`` for a run on local disk."""
-    if out is not None:
-        return Path(out)
-    local = store.run.local_path()
-    if local is None:
-        raise FileNotFoundError(f"{store.uri}: not on local disk; give the report a --out")
-    return local / "report"
+def write_report(run_dir: str, *, out: str | None = None) -> str:
+    """Write the report of a run directory; returns where its index.html is.
 
-
-def write_report(run_dir: str, *, out: str | None = None) -> Path:
-    """Write the report of a run directory; returns the path of its index.html."""
+    ``out`` (default ``<run_dir>/report``) is a local path or a URI on object storage; a
+    report for object storage is rendered in a temporary directory and then uploaded.
+    """
     store = TreeStore(run_dir)
     if not store.run.exists(JOB_FILE):
         raise FileNotFoundError(f"{run_dir}: no {JOB_FILE} (not a ctxtree run directory)")
-    report = _report_dir(store, out)
+    dest = out if out is not None else f"{store.uri}/report"
+    fs, inside = resolve(dest)
+    if isinstance(fs, pafs.LocalFileSystem):
+        return str(_render(store, Path(inside)))
+    with tempfile.TemporaryDirectory(prefix="ctxtree-report-") as tmp:
+        _render(store, Path(tmp))
+        fs.create_dir(inside, recursive=True)
+        pafs.copy_files(tmp, inside, destination_filesystem=fs)
+    return f"{dest.rstrip('/')}/index.html"
+
+
+def _render(store: TreeStore, report: Path) -> Path:
+    """Render the report's files into a local directory; returns its index.html."""
     report.mkdir(parents=True, exist_ok=True)
     job = store.run.read_json(JOB_FILE)["job"]
     if store.has_tree():  # a tree (also a cell's algo1 dir)
         sections = _tree_sections(store, report, title="Algorithm 1")
     else:
-        sections = _experiment_sections(load_experiment(run_dir), store, report)
+        sections = _experiment_sections(load_experiment(store.uri), store, report)
     md = [f"# ctxtree report: {job['name']}", "", job.get("description", ""), ""]
     for title, body, images in sections:
         md += [f"## {title}", "", body, ""] + [f"![{i}]({i})" for i in images] + [""]

@@ -13,6 +13,7 @@ from typing import Protocol, cast
 
 import gymnasium as gym
 import numpy as np
+import pyarrow.fs as pafs
 import torch
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule
@@ -21,6 +22,7 @@ from ray.rllib.utils.spaces.space_utils import unsquash_action
 from ctxtree.envs.base import CONTEXT, OBS, ContextualEnv
 from ctxtree.models.contextual_module import ContextualModule
 from ctxtree.models.f1 import F1Module
+from ctxtree.run_dir import resolve
 from ctxtree.training.rollout import Episode, run_episodes
 
 MODULE_SUBPATH = Path("learner_group") / "learner" / "rl_module" / "default_policy"
@@ -35,15 +37,18 @@ class Policy(Protocol):
 def load_module(path: str | Path | None) -> ContextualModule:
     """Restore an F0/F1 module from an Algorithm checkpoint dir or a module dir (no Ray).
 
+    ``path`` is a local path or a URI on object storage (see :func:`ctxtree.run_dir.resolve`).
+
     Raises:
         ValueError: for a node without a checkpoint (None) or a module that is not ctxtree's.
     """
     if path is None:
         raise ValueError("no checkpoint: the policy was never trained")
-    path = Path(path)
-    if (path / MODULE_SUBPATH).exists():
-        path = path / MODULE_SUBPATH
-    module = RLModule.from_checkpoint(path)
+    fs, inside = resolve(path)
+    module_dir = f"{inside.rstrip('/')}/{MODULE_SUBPATH.as_posix()}"
+    if fs.get_file_info(module_dir).type == pafs.FileType.Directory:
+        inside = module_dir
+    module = RLModule.from_checkpoint(inside, filesystem=fs)
     if not isinstance(module, ContextualModule):
         raise ValueError(f"{path}: holds a {type(module).__name__}, not a ctxtree module")
     return module

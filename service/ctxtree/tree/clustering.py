@@ -14,6 +14,11 @@ from sklearn.metrics import silhouette_samples
 
 from ctxtree.config.tree import ClusteringConfig
 
+FIT_SAMPLE = 100_000
+"""K-means of a node with more members is fitted on a seeded sample of this many and then
+assigns every member to its nearest centre: the centres of a 100k sample of a few
+well-separated clusters are those of the whole node, at a tenth of the cost at N = 1M."""
+
 
 @dataclass(frozen=True)
 class Partition:
@@ -57,6 +62,15 @@ def _make(x: np.ndarray, labels: np.ndarray, cfg: ClusteringConfig) -> Partition
     )
 
 
+def _kmeans_labels(x: np.ndarray, k: int, cfg: ClusteringConfig) -> np.ndarray:
+    """K-means labels of every row; fitted on a seeded sample of a node above FIT_SAMPLE."""
+    model = KMeans(n_clusters=k, n_init=cfg.n_init, random_state=cfg.seed)
+    if len(x) <= FIT_SAMPLE:
+        return model.fit_predict(x)
+    idx = np.random.default_rng(cfg.seed).choice(len(x), FIT_SAMPLE, replace=False)
+    return model.fit(x[idx]).predict(x)
+
+
 def _kmeans(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | None:
     """Best-silhouette K-means over the candidate Ks whose every cluster has min_size."""
     ks = [cfg.k] if cfg.k else list(range(2, min(cfg.k_max, len(x) - 1) + 1))
@@ -64,7 +78,7 @@ def _kmeans(x: np.ndarray, cfg: ClusteringConfig, min_size: int) -> Partition | 
     for k in ks:
         if k > len(x) - 1:
             continue
-        labels = KMeans(n_clusters=k, n_init=cfg.n_init, random_state=cfg.seed).fit_predict(x)
+        labels = _kmeans_labels(x, k, cfg)
         if len(np.unique(labels)) < k or np.bincount(labels).min() < min_size:
             continue
         candidate = _make(x, labels, cfg)

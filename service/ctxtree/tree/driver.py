@@ -26,6 +26,7 @@ from ctxtree.config import JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
+from ctxtree.run_dir import location_of
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition
@@ -90,7 +91,8 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
     state, resumed = store.start_or_resume(job, contexts, _new_tree(job, contexts))
     log(
         f"{'resuming' if resumed else 'starting'} {job.name} in {store.uri}: "
-        f"{len(state.nodes)} nodes stored"
+        f"{len(state.nodes)} nodes stored; TensorBoard: tensorboard --logdir "
+        f"{store.run.tune_storage()}"
     )
     start_ray(address)
     while pending := state.pending():
@@ -241,7 +243,7 @@ def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:
         return
     m = result.metrics
     node.status = NodeStatus.DONE
-    node.checkpoint = result.checkpoint.path
+    node.checkpoint = location_of(result.checkpoint.path, result.checkpoint.filesystem)
     node.env_steps = int(m.get("env_steps", 0))
     node.final_return = float(m.get("return_mean", float("nan")))
     node.trial_start, node.trial_end = float(m["trial_start"]), float(m["now"])

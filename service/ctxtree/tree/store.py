@@ -217,16 +217,7 @@ class TreeStore:
         with newer side tables, whose rows for nodes not yet stored :meth:`read_tree` ignores.
         """
         nodes = list(state.nodes.values())
-        self.run.write_table(
-            "members.parquet",
-            pa.table(
-                {
-                    "node_id": [n.node_id for n in nodes for _ in n.members],
-                    "context_id": [int(c) for n in nodes for c in n.members],
-                },
-                schema=MEMBERS_SCHEMA,
-            ),
-        )
+        self.run.write_table("members.parquet", _members_table(nodes))
         self.run.write_table("embeddings.parquet", _embeddings_table(state.embeddings))
         self.run.write_table(
             "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
@@ -251,15 +242,38 @@ class TreeStore:
         for row in self.run.read_table("nodes.parquet").to_pylist():
             row["status"] = NodeStatus(row["status"])
             state.nodes[row["node_id"]] = NodeRecord(**row)
-        members = self.run.read_table("members.parquet").to_pydict()
-        for node_id, cid in zip(members["node_id"], members["context_id"], strict=True):
+        for node_id, ids in _members_of(self.run.read_table("members.parquet")).items():
             if node_id in state.nodes:
-                state.nodes[node_id].members.append(int(cid))
+                state.nodes[node_id].members = ids
         embeddings = _embeddings_from_table(self.run.read_table("embeddings.parquet"))
         state.embeddings = {k: v for k, v in embeddings.items() if k in state.nodes}
         history = self.run.read_table("history.parquet").to_pylist()
         state.history = [h for h in history if h["node_id"] in state.nodes]
         return state
+
+
+def _members_table(nodes: list[NodeRecord]) -> pa.Table:
+    """(node_id, context_id) rows of every node's members, built from arrays."""
+    sizes = [len(n.members) for n in nodes]
+    ids = [np.asarray(n.members, dtype=np.int64) for n in nodes]
+    return pa.table(
+        {
+            "node_id": pa.array(np.repeat([n.node_id for n in nodes], sizes), pa.string()),
+            "context_id": pa.array(np.concatenate(ids) if ids else [], pa.int64()),
+        },
+        schema=MEMBERS_SCHEMA,
+    )
+
+
+def _members_of(table: pa.Table) -> dict[str, list[int]]:
+    """Inverse of :func:`_members_table`: each node's members in their stored order."""
+    node_ids = table["node_id"].to_numpy(zero_copy_only=False)
+    cids = table["context_id"].to_numpy()
+    names, first, inverse = np.unique(node_ids, return_index=True, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.cumsum(np.bincount(inverse, minlength=len(names)))[:-1]
+    groups = np.split(cids[order], bounds)
+    return {str(names[i]): groups[i].tolist() for i in np.argsort(first)}
 
 
 def _embeddings_table(embeddings: dict[str, NodeEmbeddings]) -> pa.Table:

@@ -145,7 +145,7 @@ def train_node(
     try:
         checkpoint = tune.get_checkpoint()
         if checkpoint is not None:
-            algo.restore_from_path(checkpoint.path)
+            algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
         elif plan.parent_checkpoint:
             _init_from_parent(algo, plan.parent_checkpoint)
 

@@ -1,0 +1,147 @@
+"""Run directories on object storage: the CLI against a real S3-compatible server (moto).
+
+The server is moto's standalone one, started here on 127.0.0.1 and reached as any S3 store
+is, through the standard AWS environment variables (``AWS_ENDPOINT_URL`` and credentials),
+which pyarrow's S3 filesystem, Tune's storage and RLlib's checkpoints all read.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.fs as pafs
+import pytest
+import yaml
+
+from ctxtree.config import ConfigError
+from ctxtree.run_dir import RunDir, open_run, resolve
+from ctxtree.tree.composite import CompositePolicy
+from ctxtree.tree.store import TreeStore
+
+from conftest import JOBS, ctxtree_process, post_json, serving
+
+
+def _keys(uri: str) -> list[str]:
+    """Every file below ``uri`` in the bucket, relative to it."""
+    fs, inside = resolve(uri)
+    infos = fs.get_file_info(pafs.FileSelector(inside, recursive=True, allow_not_found=True))
+    return sorted(i.path[len(inside) + 1 :] for i in infos if i.type == pafs.FileType.File)
+
+
+def test_run_dir_files_are_atomic_on_s3(s3):
+    run = RunDir(f"{s3}/files")
+    run.write_table("t.parquet", pa.table({"a": [1, 2, 3]}))
+    run.write_json("j.json", {"x": 1})
+    assert run.read_table("t.parquet")["a"].to_pylist() == [1, 2, 3]
+    assert run.read_json("j.json") == {"x": 1} and run.local_path() is None
+    assert _keys(f"{s3}/files") == ["j.json", "t.parquet"]  # no temporary file left
+    with pytest.raises(ConfigError, match=f"{s3}/nothing"):
+        open_run(f"{s3}/nothing")
+
+
+def _toy_job(tmp_path: Path) -> Path:
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 4000
+    data["tree"] = {"max_depth": 1, "prune": False}
+    data["clustering"] = {"k": 2}
+    path = tmp_path / "toy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _root_done(run: RunDir) -> bool:
+    if not run.exists("nodes.parquet"):
+        return False
+    nodes = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
+    return nodes.loc["0", "status"] == "done" and len(nodes) > 1
+
+
+@pytest.fixture(scope="module")
+def s3_run(s3, tmp_path_factory) -> str:
+    """A toy tree run into the bucket, SIGKILLed after its root and resumed to the end."""
+    uri = f"{s3}/toy"
+    job = _toy_job(tmp_path_factory.mktemp("s3job"))
+    first = ctxtree_process("run", str(job), "--run-dir", uri)
+    run = RunDir(uri)
+    try:
+        deadline = time.time() + 600
+        while not _root_done(run):
+            assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
+            time.sleep(0.5)
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    root = run.read_table("nodes.parquet").to_pandas().set_index("node_id").loc["0"]
+    again = ctxtree_process("run", str(job), "--run-dir", uri)
+    _, err = again.communicate(timeout=900)
+    assert again.returncode == 0, err[-3000:]
+    assert "resuming" in err and "level 0: training" not in err  # the root was not retrained
+    after = run.read_table("nodes.parquet").to_pandas().set_index("node_id").loc["0"]
+    assert (after.trial_start, after.checkpoint) == (root.trial_start, root.checkpoint)
+    return uri
+
+
+def test_a_run_lives_in_the_bucket_with_its_checkpoints(s3_run):
+    keys = _keys(s3_run)
+    for name in ("job.json", "contexts.parquet", "nodes.parquet", "members.parquet"):
+        assert name in keys
+    nodes = TreeStore(s3_run).read_tree().nodes
+    assert set(nodes) == {"0", "0.0", "0.1"}
+    for node in nodes.values():
+        assert node.status == "done" and node.checkpoint.startswith(f"{s3_run}/tune/")
+    assert any(k.startswith("tune/level-1/") and "/checkpoint_" in k for k in keys)
+
+
+def test_tree_and_status_read_the_bucket(s3_run):
+    tree = ctxtree_process("tree", s3_run)
+    out, err = tree.communicate(timeout=120)
+    assert tree.returncode == 0 and "└─ 0.1" in out and "3 nodes, 2 leaves" in out, err
+    status = ctxtree_process("status", s3_run, "--json")
+    out, err = status.communicate(timeout=120)
+    assert status.returncode == 0, err
+    rows = [json.loads(line) for line in out.splitlines()]
+    assert {r["node_id"]: r["status"] for r in rows} == {
+        "0": "done",
+        "0.0": "done",
+        "0.1": "done",
+    }
+    missing = ctxtree_process("tree", f"{s3_run}-missing")
+    _, err = missing.communicate(timeout=120)
+    assert missing.returncode == 2 and f"{s3_run}-missing" in err and "Traceback" not in err
+
+
+def test_report_from_the_bucket_to_disk_and_to_the_bucket(s3_run, tmp_path):
+    local = ctxtree_process("report", s3_run, "--out", str(tmp_path / "report"))
+    _, err = local.communicate(timeout=300)
+    assert local.returncode == 0, err[-2000:]
+    written = sorted(p.name for p in (tmp_path / "report").iterdir())
+    assert "index.html" in written and "tree.png" in written
+    remote = ctxtree_process("report", s3_run)
+    out, err = remote.communicate(timeout=300)
+    assert remote.returncode == 0 and f"{s3_run}/report/index.html" in out, err[-2000:]
+    assert [k for k in _keys(s3_run) if k.startswith("report/")] == [
+        f"report/{name}" for name in written
+    ]
+
+
+def test_the_composite_policy_loads_and_serves_from_the_bucket(s3_run):
+    policy = CompositePolicy.load(s3_run)
+    contexts = TreeStore(s3_run).read_contexts()
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(size=(len(contexts.observed), 3)).astype(np.float32)
+    expected = policy.act_with_leaves(obs, contexts.observed)
+    leaves = pd.Series(expected.leaves).astype(str)
+    assert set(leaves) == {"0.0", "0.1"}
+    with serving(s3_run) as (base, _, tree):
+        assert tree["leaves"] == ["0.0", "0.1"]
+        body = {"obs": obs.tolist(), "context": contexts.observed.tolist()}
+        status, answer = post_json(base + "/act", json.dumps(body).encode())
+    assert status == 200 and answer["actions"] == expected.actions.tolist()
+    assert answer["leaves"] == leaves.tolist()
