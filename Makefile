@@ -9,10 +9,14 @@ export RAY_USAGE_STATS_ENABLED := 0
 # The venv's tools (ray, python) first, as an activated venv would have them.
 export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
-.PHONY: setup demo reproduce test test-slow lint bench
+.PHONY: setup browser demo reproduce test test-slow lint bench
 
 setup:
 	bash scripts/setup.sh
+
+# Debian's chromium for the report's browser test (installed when missing, as root).
+browser:
+	bash scripts/setup_browser.sh
 
 # The embedded default: the full comparison (Algorithm 1, pi_base, pi_direct-cluster, the
 # oracle, the fair-budget base) on the Figure 2 toy job, local Ray with 2 CPUs (~2 min),
@@ -33,7 +37,7 @@ lint: setup
 	.venv/bin/ruff format --check service tests bench scripts
 	.venv/bin/mypy
 
-test: setup lint
+test: setup browser lint
 	$(PY) -m pytest -m "not slow" -q -p no:warnings
 
 test-slow: setup

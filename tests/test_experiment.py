@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -148,6 +149,45 @@ def test_report_renders_tables_plots_and_index(experiment):
     assert all(f"src='{p.name}'" in index for p in pngs)
     md = (report / "report.md").read_text()
     assert "| pi_algo1 |" in md and "Single training seed" in md
+
+
+def test_the_report_renders_in_a_real_browser(experiment):
+    """Chromium (Debian's package, driven by Playwright): images load, links resolve, tables."""
+    from playwright.sync_api import sync_playwright
+
+    run_dir, _ = experiment
+    report = run_dir / "report"
+    chromium = shutil.which("chromium")
+    assert chromium, "the browser test needs Debian's chromium (make test installs it as root)"
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        try:
+            page = browser.new_page()
+            errors: list[str] = []
+            page.on("requestfailed", lambda r: errors.append(r.url))
+            page.goto((report / "index.html").as_uri(), wait_until="load")
+            images = page.eval_on_selector_all(
+                "img", "els => els.map(e => [e.getAttribute('src'), e.naturalWidth])"
+            )
+            links = page.eval_on_selector_all("a", "els => els.map(e => e.getAttribute('href'))")
+            ids = set(page.eval_on_selector_all("[id]", "els => els.map(e => e.id)"))
+            tables = page.eval_on_selector_all(
+                "table",
+                "els => els.map(t => [t.rows.length, t.rows[0].cells.length,"
+                " t.getBoundingClientRect().width, t.innerText.includes('|')])",
+            )
+        finally:
+            browser.close()
+    assert errors == []
+    assert {src for src, _ in images} == {p.name for p in report.glob("*.png")}
+    assert all(width > 100 for _, width in images), images  # decoded, not a broken icon
+    anchors = [h for h in links if h.startswith("#")]
+    assert len(anchors) >= 5 and all(h[1:] in ids for h in anchors)
+    assert all((report / h).is_file() for h in links if not h.startswith("#"))
+    assert "results_train.csv" in links
+    assert len(tables) >= 4
+    for rows, columns, width, raw_markdown in tables:
+        assert rows >= 2 and columns >= 2 and width > 100 and not raw_markdown
 
 
 def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, tmp_path):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
@@ -9,6 +11,7 @@ from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 from ctxtree.config import ConfigError
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.experiments.html_page import markdown_html, page
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.experiments.protocols import paper_episodes
 from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, methods_of
@@ -160,3 +163,36 @@ def test_method_names_carry_the_critic_and_sort_as_tables_list_them():
     ]
     with pytest.raises(ValueError, match="not a method name"):
         MethodName.parse("base-f2")
+
+
+def test_report_bodies_become_html_tables_lists_and_paragraphs():
+    body = "\n".join(
+        [
+            "| method | value | 95% |",
+            "|---|---|---|",
+            "| pi_base <b> | -1,407.27 | [-1.5, -1.2] |",
+            "",
+            "- **critic** share: `0.8`",
+            "- clustering share: 0.2",
+            "",
+            "one line",
+            "another",
+        ]
+    )
+    out = markdown_html(body)
+    assert "<th>method</th><th>value</th><th>95%</th>" in out
+    assert "<td>pi_base &lt;b&gt;</td><td class='num'>-1,407.27</td>" in out
+    assert "<td>[-1.5, -1.2]</td>" in out  # an interval is text, not a number
+    assert "<ul><li><strong>critic</strong> share: <code>0.8</code></li>" in out
+    assert "<p>one line<br>another</p>" in out and "|" not in out
+
+
+def test_the_page_links_each_section_and_the_data_files():
+    class S(NamedTuple):
+        title: str
+        body: str
+        images: list[str]
+
+    html = page("job", "what it is", [S("ppo, train contexts", "x", ["a.png"])], files=["r.csv"])
+    assert "<a href='#ppo-train-contexts'>" in html and "<h2 id='ppo-train-contexts'>" in html
+    assert "<img src='a.png'" in html and "<a href='r.csv'>" in html

@@ -8,7 +8,6 @@ and the tree. For a plain Algorithm 1 run it has the tree, its curves and its cl
 
 from __future__ import annotations
 
-import html
 import math
 import tempfile
 from pathlib import Path
@@ -28,6 +27,7 @@ from ctxtree.experiments.analysis import (
     summary_table,
 )
 from ctxtree.experiments.curves import flattening_budget, method_curves, tree_labels
+from ctxtree.experiments.html_page import page
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.run_dir import JOB_FILE, resolve
 from ctxtree.tree.store import NodeStatus, TreeState, TreeStore
@@ -210,7 +210,8 @@ def _render(store: TreeStore, report: Path) -> Path:
         md += [f"## {title}", "", body, ""] + [f"![{i}]({i})" for i in images] + [""]
     (report / "report.md").write_text("\n".join(md))
     index = report / "index.html"
-    index.write_text(_html(job["name"], sections))
+    files = sorted(p.name for p in report.iterdir() if p.suffix in (".csv", ".md"))
+    index.write_text(page(job["name"], job.get("description", ""), sections, files=files))
     return index
 
 
@@ -366,20 +367,3 @@ def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Sectio
         plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
     ]
     return [Section(title, body, images)]
-
-
-def _html(name: str, sections: list[Section]) -> str:
-    """One page: each section's table (as preformatted Markdown) and its images."""
-    parts = [
-        "<!doctype html><meta charset='utf-8'>",
-        f"<title>ctxtree report: {html.escape(name)}</title>",
-        "<style>body{font-family:sans-serif;max-width:1400px;margin:auto}"
-        "pre{background:#f6f8fa;padding:8px;overflow-x:auto}img{max-width:100%}</style>",
-        f"<h1>ctxtree report: {html.escape(name)}</h1>",
-    ]
-    for title, body, images in sections:
-        parts.append(f"<h2>{html.escape(title)}</h2>")
-        if body:
-            parts.append(f"<pre>{html.escape(body)}</pre>")
-        parts += [f"<img src='{html.escape(i)}' alt='{html.escape(i)}'>" for i in images]
-    return "\n".join(parts) + "\n"
