@@ -41,14 +41,16 @@ log() { echo "== $(date -u +%H:%M:%S) $*"; }
 # run_and_report NAME JOBFILE ARGS...: ctxtree run + report into docs/results/NAME
 run_and_report() {
   local name=$1 file=$2; shift 2
-  local out=docs/results/$name
-  mkdir -p "$out"
+  local out=docs/results/$name walls=runs/results/$name.walls
   log "$name: python -m ctxtree run $file --run-dir runs/results/$name $*"
   local start; start=$(date +%s)
   $PY -m ctxtree run "$file" --run-dir "runs/results/$name" "$@" \
     > "runs/results/$name.out" 2>> "runs/results/$name.log"
   local rc=$? wall=$(( $(date +%s) - start ))
+  echo "$(date -u +%F) $wall $rc" >> "$walls"  # one line per invocation (a resumed run has several)
+  rm -rf "$out" && mkdir -p "$out"  # no files of an earlier report left behind
   $PY -m ctxtree report "runs/results/$name" --out "$out" > /dev/null
+  local total; total=$(awk '{s += $2} END {print s}' "$walls")
   {
     echo "# $name: how this report was made"
     echo
@@ -57,7 +59,7 @@ run_and_report() {
     echo "python -m ctxtree report runs/results/$name --out $out"
     echo '```'
     echo
-    echo "exit status $rc, wall time of this (last) invocation $((wall / 60)) min $((wall % 60)) s on $(getconf _NPROCESSORS_ONLN) CPUs, $(date -u +%F)"
+    echo "exit status $rc; wall time $((total / 60)) min $((total % 60)) s over $(wc -l < "$walls") invocation(s) on $(getconf _NPROCESSORS_ONLN) CPUs (machine shared with other work), $(date -u +%F)"
   } > "$out/RUN.md"
   log "$name: exit $rc, $wall s"
   return $rc

@@ -13,12 +13,15 @@ HASH=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
 if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$HASH" ]; then
   exit 0
 fi
-python -m pip install -q --upgrade pip
+# -qq: pip's errors only. Its warnings here are about this machine's pip configuration (find-links
+# folders that do not exist), not about ctxtree; a real problem still fails the install.
+PIP="python -m pip install -qq"
+$PIP --upgrade pip
 # 1. torch first, pinned: 2.13.0 is the CPU wheel on this disk; anything else downloads CUDA.
-python -m pip install -q torch==2.13.0
+$PIP torch==2.13.0
 # 2. carl-bench and or-gym without their (wrong) dependency pins; their real runtime needs are
 #    listed in pyproject.toml and installed in step 3.
-python -m pip install -q --no-deps carl-bench==1.1.1 or-gym==0.5.0
+$PIP --no-deps carl-bench==1.1.1 or-gym==0.5.0
 # 3. ctxtree itself (editable), with the dev tools.
-python -m pip install -q -e ".[dev]"
+$PIP -e ".[dev]"
 echo "$HASH" > "$STAMP"

@@ -20,6 +20,8 @@ import pytest
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+# MLflow 3 keeps its file store (the tracking tests' backend, no server) behind this switch
+os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
 
 ROOT = Path(__file__).resolve().parents[1]
 JOBS = ROOT / "jobs"

@@ -111,6 +111,17 @@ def test_outputs_of_the_wrong_kind_are_refused(stored, tmp_path, capsys):
     a_file.write_text("x")
     err = _refused(capsys, "report", str(stored), "--out", str(a_file))
     assert "not a directory" in err and a_file.read_text() == "x"
+    err = _refused(capsys, "train", str(JOBS / "demo-toy.yaml"), "--out", str(a_file))
+    assert "--out" in err and "not a directory" in err and a_file.read_text() == "x"
+
+
+@pytest.mark.parametrize(
+    ("option", "value"), [("--env-steps", "0"), ("--env-steps", "-5"), ("--eval-episodes", "0")]
+)
+def test_train_options_out_of_range_are_refused(option, value, tmp_path, capsys):
+    job = str(JOBS / "demo-toy.yaml")
+    err = _refused(capsys, "train", job, "--out", str(tmp_path / "o"), option, value)
+    assert option in err and not (tmp_path / "o").exists()
 
 
 def test_a_refusal_is_quick_and_a_validate_is_quiet(tmp_path, capsys):

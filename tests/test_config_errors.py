@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from ctxtree.cli import main
+from ctxtree.config import tracking as tracking_config
 
 from conftest import JOBS, REFUSAL_TIMES, feature, job_dict
 
@@ -182,6 +183,7 @@ FIELD_CASES: dict[tuple, list] = {
     ("experiment", "eval_seed"): [-1],
     ("env", "max_episode_steps"): [0, 100_001, "200"],
     ("name",): ["", "a b", "-x", "x/y", "é", 42],
+    ("tracking", "logger"): ["neptune", 1, True],
 }
 FIELD_CASE_LIST = [(path, v) for path, values in FIELD_CASES.items() for v in values]
 
@@ -201,6 +203,25 @@ def test_every_bounded_field_refuses_values_past_its_bounds_and_of_other_types(
 ):
     err = _run(tmp_path, _nested(_pend(), path, value), capsys)
     assert f": {'.'.join(path)} = " in err, err
+
+
+@pytest.mark.parametrize(
+    ("tracking", "field"),
+    [
+        ({"logger": "mlflow", "uri": ""}, "tracking.uri"),
+        ({"logger": "mlflow", "project": ""}, "tracking.project"),
+        ({"logger": "mlflow", "url": "http://x"}, "tracking.url"),
+        ({"uri": "http://x"}, "tracking.logger"),
+    ],
+)
+def test_bad_tracking_sections_are_refused(tracking, field, tmp_path, capsys):
+    assert f": {field} = " in _run(tmp_path, {**_pend(), "tracking": tracking}, capsys)
+
+
+def test_a_tracker_that_is_not_installed_is_refused_before_training(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(tracking_config.PACKAGES, "wandb", "ctxtree_no_such_package")
+    err = _run(tmp_path, {**_pend(), "tracking": {"logger": "wandb"}}, capsys)
+    assert "tracking.logger = 'wandb'" in err and "pip install ctxtree_no_such_package" in err
 
 
 @pytest.mark.parametrize("name", list(CASES))

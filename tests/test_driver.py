@@ -42,9 +42,14 @@ _ctxtree = ctxtree_process
 
 @pytest.fixture(scope="module")
 def toy_run(tmp_path_factory):
+    """The toy tree, with every trial also logged to MLflow (a file store in tmp)."""
     tmp = tmp_path_factory.mktemp("toy")
     run_dir = tmp / "run"
-    proc = _ctxtree("run", str(_toy_job(tmp)), "--run-dir", str(run_dir))
+    job = _toy_job(tmp)
+    data = yaml.safe_load(job.read_text())
+    data["tracking"] = {"logger": "mlflow", "uri": (tmp / "mlruns").as_uri()}
+    job.write_text(yaml.safe_dump(data))
+    proc = _ctxtree("run", str(job), "--run-dir", str(run_dir))
     out, err = proc.communicate(timeout=900)
     assert proc.returncode == 0, err[-3000:]
     return run_dir, out, err
@@ -117,6 +122,20 @@ def test_the_output_is_ctxtree_s_own_and_tensorboard_reads_the_run_dir(toy_run):
     assert all(b"return_mean" in e.read_bytes() for e in events)
 
 
+def test_every_trial_is_an_mlflow_run_with_its_node_and_curve(toy_run):
+    import mlflow
+
+    run_dir, _, _ = toy_run
+    client = mlflow.MlflowClient(tracking_uri=(run_dir.parent / "mlruns").as_uri())
+    experiment = client.get_experiment_by_name("demo-toy")
+    runs = client.search_runs([experiment.experiment_id])
+    assert sorted(r.data.params["node_id"] for r in runs) == ["0", "0.0", "0.1"]
+    for r in runs:
+        assert r.data.tags["ctxtree.job"] == "demo-toy" and r.info.status == "FINISHED"
+        curve = client.get_metric_history(r.info.run_id, "return_mean")
+        assert len(curve) >= 3  # one point per training iteration
+
+
 def test_tree_command_prints_the_tree(toy_run, capsys):
     run_dir, _, _ = toy_run
     assert main(["tree", str(run_dir)]) == 0
@@ -182,8 +201,10 @@ def test_sigkill_during_level_1_then_resume(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     root_before = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id").loc["0"]
-    ckpt = Path(root_before.checkpoint)
+    assert root_before.checkpoint.startswith("tune/level-0/")  # stored relative to the run
+    ckpt = run_dir / root_before.checkpoint
     ckpt_files = {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()}
+    assert ckpt_files
     assert set(pd.read_parquet(run_dir / "nodes.parquet").status) == {"done", "pending"}
 
     watch = _ctxtree("status", str(run_dir), "--watch", "0.5")  # follows the resumed run

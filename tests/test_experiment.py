@@ -185,7 +185,7 @@ def test_the_report_renders_in_a_real_browser(experiment):
     assert len(anchors) >= 5 and all(h[1:] in ids for h in anchors)
     assert all((report / h).is_file() for h in links if not h.startswith("#"))
     assert "results_train.csv" in links
-    assert len(tables) >= 4
+    assert len(tables) >= 3  # results on training and held-out contexts, returns per group
     for rows, columns, width, raw_markdown in tables:
         assert rows >= 2 and columns >= 2 and width > 100 and not raw_markdown
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ctxtree.cli import main
 from ctxtree.serving.app import PayloadError, parse_act_payload
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.store import TreeStore
@@ -116,3 +118,18 @@ def test_http_endpoint_matches_the_python_api(run_dir):
         answered = sum(post_json(base + "/act", one)[0] == 200 for _ in range(1000))
         assert answered == 1000
         assert proc.poll() is None  # still serving after the bad payloads and the load
+
+
+def test_a_copied_run_serves_from_the_copy_and_a_deleted_checkpoint_is_refused(
+    run_dir, tmp_path, capsys
+):
+    copy = tmp_path / "moved"
+    shutil.copytree(run_dir, copy)
+    state = TreeStore(str(copy)).read_tree()
+    leaf = state.leaves()[0]
+    assert leaf.checkpoint.startswith(str(copy.resolve()))  # the copy's own checkpoints
+    CompositePolicy.load(copy)
+    shutil.rmtree(leaf.checkpoint)
+    assert main(["serve", str(copy), "--port", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and leaf.checkpoint in err and "does not exist" in err

@@ -58,6 +58,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from ctxtree.job import load_job
     from ctxtree.training.single_policy import TrainRequest, train_single_policy
 
+    _check_train_args(args)
     job = load_job(args.job)
     request = TrainRequest(
         job=job,
@@ -71,6 +72,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
     summary = train_single_policy(request)
     print(summary.table())
     return EXIT_OK
+
+
+def _check_train_args(args: argparse.Namespace) -> None:
+    """Refuse ``train``'s bad options before anything is trained."""
+    from pathlib import Path
+
+    from ctxtree.config.base import MAX_ENV_STEPS
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ConfigError("--out", args.out, "exists and is not a directory")
+    if args.env_steps is not None and not 1 <= args.env_steps <= MAX_ENV_STEPS:
+        raise ConfigError("--env-steps", args.env_steps, f"must be in 1..{MAX_ENV_STEPS:,}")
+    if not 1 <= args.eval_episodes <= 100_000:
+        raise ConfigError("--eval-episodes", args.eval_episodes, "must be in 1..100,000")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from ctxtree.config import ConfigError, JobConfig, first_error, reject_non_finite
-from ctxtree.config.checks import check_budget, check_experiment
+from ctxtree.config.checks import check_budget, check_experiment, check_tracking
 from ctxtree.config.loader import MAX_JOB_BYTES, parse_yaml
 from ctxtree.envs.contexts import check_contexts
 
@@ -35,6 +35,7 @@ def parse_job(data: Any) -> JobConfig:
     check_contexts(job)
     check_budget(job)
     check_experiment(job)
+    check_tracking(job)
     return job
 
 

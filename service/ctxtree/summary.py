@@ -68,4 +68,8 @@ def job_summary(job: JobConfig) -> str:
             f"           {e.episodes} paired episodes, n_mc {e.n_mc} per policy"
             f"{', held-out contexts' if e.held_out else ''}"
         )
+    if job.tracking is not None:
+        track = job.tracking
+        where, project = track.uri or "its default", track.project or job.name
+        lines.append(f"tracking   {track.logger} ({where}), project {project}")
     return "\n".join(lines)

@@ -1,9 +1,11 @@
-"""Cross-section checks a job's schema alone cannot express (the tree against N, methods)."""
+"""Cross-section checks a job's schema alone cannot express (the tree against N, methods,
+installed trackers)."""
 
 from __future__ import annotations
 
 from ctxtree.config.base import ConfigError
 from ctxtree.config.job import JobConfig
+from ctxtree.config.tracking import missing_package
 
 
 def check_tree(job: JobConfig) -> None:
@@ -47,4 +49,17 @@ def check_experiment(job: JobConfig) -> None:
     if "base_fair" in exp.methods and "algo1" not in exp.methods:
         raise ConfigError(
             "experiment.methods", exp.methods, "base_fair needs algo1 (its budget is algo1's)"
+        )
+
+
+def check_tracking(job: JobConfig) -> None:
+    """A tracker's package must be installed before any training starts."""
+    if job.tracking is None:
+        return
+    package = missing_package(job.tracking)
+    if package is not None:
+        raise ConfigError(
+            "tracking.logger",
+            job.tracking.logger,
+            f"needs the {package} package, which is not installed (pip install {package})",
         )

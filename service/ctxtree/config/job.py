@@ -11,6 +11,7 @@ from ctxtree.config.base import StrictSection
 from ctxtree.config.contexts import ContextsConfig
 from ctxtree.config.env import EnvConfig
 from ctxtree.config.experiment import ExperimentConfig
+from ctxtree.config.tracking import TrackingConfig
 from ctxtree.config.training import TrainingConfig
 from ctxtree.config.tree import ClusteringConfig, TreeConfig
 
@@ -36,6 +37,8 @@ class JobConfig(StrictSection):
     experiment: ExperimentConfig | None = None
     """A comparison of methods; when present, ``ctxtree run`` runs it instead of the tree
     alone."""
+    tracking: TrackingConfig | None = None
+    """Log every trial to MLflow or W&B as well (None: TensorBoard files only)."""
 
     def config_hash(self) -> str:
         """Stable hash of the validated config, stored with runs to refuse a changed job."""

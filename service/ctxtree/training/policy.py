@@ -34,17 +34,30 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, context: np.ndarray) -> np.ndarray: ...
 
 
+def require_checkpoint(path: str | Path) -> tuple[pafs.FileSystem, str]:
+    """The filesystem and path of a checkpoint directory that exists.
+
+    Raises:
+        ValueError: naming the checkpoint, when it is not there (deleted or moved).
+    """
+    fs, inside = resolve(path)
+    if fs.get_file_info(inside).type != pafs.FileType.Directory:
+        raise ValueError(f"checkpoint {path} does not exist (deleted or moved?)")
+    return fs, inside
+
+
 def load_module(path: str | Path | None) -> ContextualModule:
     """Restore an F0/F1 module from an Algorithm checkpoint dir or a module dir (no Ray).
 
     ``path`` is a local path or a URI on object storage (see :func:`ctxtree.run_dir.resolve`).
 
     Raises:
-        ValueError: for a node without a checkpoint (None) or a module that is not ctxtree's.
+        ValueError: for a node without a checkpoint (None), a checkpoint that is not there,
+            or a module that is not ctxtree's.
     """
     if path is None:
         raise ValueError("no checkpoint: the policy was never trained")
-    fs, inside = resolve(path)
+    fs, inside = require_checkpoint(path)
     module_dir = f"{inside.rstrip('/')}/{MODULE_SUBPATH.as_posix()}"
     if fs.get_file_info(module_dir).type == pafs.FileType.Directory:
         inside = module_dir

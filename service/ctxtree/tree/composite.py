@@ -26,7 +26,13 @@ import numpy as np
 from ctxtree.envs.base import OBS
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.models.f1 import F1Module
-from ctxtree.training.policy import GreedyPolicy, act_routed, load_f1, load_module
+from ctxtree.training.policy import (
+    GreedyPolicy,
+    act_routed,
+    load_f1,
+    load_module,
+    require_checkpoint,
+)
 from ctxtree.tree.routing import Router
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
 
@@ -75,7 +81,8 @@ class CompositePolicy:
         Pruned nodes (``tree.prune``) are not part of the composite.
 
         Raises:
-            ValueError: when the run holds unfinished or failed nodes.
+            ValueError: when the run holds unfinished or failed nodes, or a node's
+                checkpoint is missing.
         """
         store = TreeStore(str(run_dir))
         state = store.read_tree()
@@ -83,6 +90,8 @@ class CompositePolicy:
         bad = [n.node_id for n in tree.values() if n.status != NodeStatus.DONE]
         if not tree or bad:
             raise ValueError(f"{run_dir}: the tree is not finished (nodes not done: {bad})")
+        for node in tree.values():  # leaves act, inner nodes route unseen contexts
+            require_checkpoint(node.trained_checkpoint())
         first = load_module(tree[next(iter(tree))].checkpoint)
         return cls(
             nodes=tree,

@@ -33,6 +33,7 @@ from ctxtree.tree.clustering import Partition
 from ctxtree.tree.prune import prune_level
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.tracking import tracker_callbacks
 from ctxtree.tree.trial import TrialPlan, plan_trial, trial_trainable
 
 ROOT_ID = "0"
@@ -220,11 +221,17 @@ def _tuner(
             name=name,
             storage_path=storage,
             verbose=0,
-            callbacks=[_Progress()],
+            # the trials' group in a tracker: "<cell>/algo1", "<cell>/baselines" or the run
+            callbacks=[_Progress(), *tracker_callbacks(job, group=_group(store))],
             failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
             checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
         ),
     )
+
+
+def _group(store: TreeStore) -> str:
+    """The last two parts of a tree's run directory (``ppo-seed0/algo1``, ``runs/toy``)."""
+    return "/".join(store.uri.rstrip("/").split("/")[-2:])
 
 
 def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:

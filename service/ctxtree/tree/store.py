@@ -225,7 +225,26 @@ class TreeStore:
         columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
         rows = {c: [getattr(n, c) for n in nodes] for c in columns}
         rows["status"] = [str(s) for s in rows["status"]]
+        rows["checkpoint"] = [self._stored_location(c) for c in rows["checkpoint"]]
         self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
+
+    def _base(self) -> str:
+        """What stored relative locations are relative to: the directory's path or URI."""
+        return self.run.uri if "://" in self.run.uri else self.run.root.rstrip("/")
+
+    def _stored_location(self, location: str | None) -> str | None:
+        """A checkpoint inside the run directory is stored relative to it (so the run can be
+        moved or copied, to another disk or bucket); one elsewhere as it is."""
+        prefix = self._base() + "/"
+        if location is not None and location.startswith(prefix):
+            return location[len(prefix) :]
+        return location
+
+    def _location(self, stored: str | None) -> str | None:
+        """Inverse of :meth:`_stored_location` (absolute paths and URIs of older runs too)."""
+        if stored is None or "://" in stored or stored.startswith("/"):
+            return stored
+        return f"{self._base()}/{stored}"
 
     def has_tree(self) -> bool:
         return self.run.exists("nodes.parquet")
@@ -241,6 +260,7 @@ class TreeStore:
         state = TreeState()
         for row in self.run.read_table("nodes.parquet").to_pylist():
             row["status"] = NodeStatus(row["status"])
+            row["checkpoint"] = self._location(row["checkpoint"])
             state.nodes[row["node_id"]] = NodeRecord(**row)
         for node_id, ids in _members_of(self.run.read_table("members.parquet")).items():
             if node_id in state.nodes:
