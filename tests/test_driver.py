@@ -300,6 +300,34 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     assert isinstance(load_module(result.checkpoint.path), F0Module)
 
 
+def test_a_level_killed_before_its_first_trial_was_saved_resumes_with_its_nodes(
+    ray_local, tmp_path
+):
+    """Tune writes tuner.pkl (without the param space) as soon as a Tuner is made; a kill
+    before the first trial was saved restored as one trial without a node id (seen in CI:
+    KeyError 'node_id', the node marked failed)."""
+    from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.job import parse_job
+    from ctxtree.tree.driver import _tuner, train_level
+    from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+    from ctxtree.tree.trial import plan_trial
+
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 1000
+    job = parse_job(data)
+    contexts = sample_contexts(job.contexts)
+    store = TreeStore(str(tmp_path / "run"))
+    level = [
+        NodeRecord(f"0.{j}", "0", 1, "ppo", n_contexts=20, members=list(range(20 * j, 20 * j + 20)))
+        for j in range(2)
+    ]
+    plans = [plan_trial(job, node_id=n.node_id, members=n.members) for n in level]
+    _tuner(job, store, contexts, level, plans)  # made, never fitted: what such a kill leaves
+    state = TreeState(nodes={n.node_id: n for n in level})
+    train_level(job, store, contexts, level, state, plans=plans)
+    assert [n.status for n in level] == [NodeStatus.DONE, NodeStatus.DONE], [n.error for n in level]
+
+
 def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_path):
     data = yaml.safe_load(_toy_job(tmp_path, max_depth=0).read_text())
     data["training"]["env_steps"] = 2000

@@ -207,14 +207,22 @@ def _tuner(
     name = f"level-{level[0].depth}"
     trainable = trial_trainable(job=job, contexts=contexts, plans=plans)
     experiment = f"{storage}/{name}"
+    param_space = {"node_id": tune.grid_search([n.node_id for n in level])}
     if tune.Tuner.can_restore(experiment):
         log(f"restoring interrupted level {level[0].depth} from {experiment}")
+        # The param space again: Tune's tuner.pkl (written when a Tuner is made) leaves it
+        # out, so a level killed before its first trial was saved would restore as one
+        # trial with an empty config.
         return tune.Tuner.restore(
-            experiment, trainable=trainable, resume_unfinished=True, resume_errored=True
+            experiment,
+            trainable=trainable,
+            param_space=param_space,
+            resume_unfinished=True,
+            resume_errored=True,
         )
     return tune.Tuner(
         trainable,
-        param_space={"node_id": tune.grid_search([n.node_id for n in level])},
+        param_space=param_space,
         # reuse_actors stays off (Ray's default): with it, a trial restored after a SIGKILL
         # once started without its config (KeyError: 'node_id', 1 of 2 runs under load).
         run_config=tune.RunConfig(
