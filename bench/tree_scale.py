@@ -5,6 +5,8 @@ The contexts follow dummy-pendulum's laws at size N; the embeddings come from an
 default K-means with K chosen by silhouette over 2..4 (silhouettes on a 5000-member sample
 above that size); the tree written is the root and its children with all their members and
 embeddings, then read back. Target: 1M (ctxtree's largest N) end to end <= 10 s on 2 CPUs.
+The process's CPU seconds are recorded beside the wall time (one thread: on a machine shared
+with other work the wall time grows, the CPU time much less).
 
     python bench/tree_scale.py [--repeats 3]
 """
@@ -59,6 +61,7 @@ def one_run(n: int) -> dict[str, float]:
     )
     spec.observation_space, spec.action_space = env.observation_space, env.action_space
     module = spec.build()
+    cpu0 = time.process_time()
     t0 = time.perf_counter()
     emb = module.context_embeddings(contexts.observed)
     t1 = time.perf_counter()
@@ -81,6 +84,7 @@ def one_run(n: int) -> dict[str, float]:
         back = store.read_tree()
         store.read_contexts()
         t4 = time.perf_counter()
+    cpu = time.process_time() - cpu0
     assert back.embeddings["0"].vectors.shape == emb.shape
     return {
         "embed_s": t1 - t0,
@@ -88,6 +92,7 @@ def one_run(n: int) -> dict[str, float]:
         "write_s": t3 - t2,
         "read_s": t4 - t3,
         "total_s": t4 - t0,
+        "cpu_s": cpu,
         "k": part.k,
     }
 
@@ -104,7 +109,8 @@ def main() -> None:
             r = runs[n][-1]
             print(
                 f"N={n:>7}: embed {r['embed_s']:.3f}s cluster {r['cluster_s']:.3f}s "
-                f"write {r['write_s']:.3f}s read {r['read_s']:.3f}s total {r['total_s']:.3f}s"
+                f"write {r['write_s']:.3f}s read {r['read_s']:.3f}s total {r['total_s']:.3f}s "
+                f"(CPU {r['cpu_s']:.3f}s)"
             )
     table = {
         str(n): {k: round(statistics.median(r[k] for r in rs), 4) for k in rs[0]}

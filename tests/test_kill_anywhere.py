@@ -29,6 +29,7 @@ from conftest import JOBS, ctxtree_process
 
 pytestmark = pytest.mark.slow
 KILLS = 24
+MIN_KILLS = 20
 STORE_WRITES = ["nodes.parquet", "embeddings.parquet", "episodes.parquet", "methods.parquet"]
 
 
@@ -95,37 +96,42 @@ def _cell_tables(run_dir: Path) -> dict[str, int]:
     )
 
 
-def test_sigkill_anywhere_then_resume(tmp_path):
-    job = _job(tmp_path)
-    reference = tmp_path / "reference"
-    start = time.perf_counter()
-    ref = _start("run", str(job), "--run-dir", str(reference))
-    _, err = ref.communicate(timeout=1800)
-    assert ref.returncode == 0, err[-3000:]
-    ref_wall = time.perf_counter() - start
+class _Schedule:
+    """The seeded kill schedule, shared by the cycles: kill k's time or store write."""
 
-    run_dir = tmp_path / "killed"
-    rng = np.random.default_rng(2026)
-    phases: Counter[str] = Counter()
-    finished: dict[str, float] = {}
-    cells: dict[str, int] = {}
-    for k in range(KILLS):
+    def __init__(self, ref_wall: float) -> None:
+        self.rng = np.random.default_rng(2026)
+        self.k = 0
+        self.latest_s = max(10.0, ref_wall / 10)
+
+    def kill_once(self, job: Path, run_dir: Path) -> tuple[int, str, str]:
+        """One run killed at the schedule's next point: (return code, where, stderr)."""
+        k, self.k = self.k, self.k + 1
         if k % 6 == 5:  # every sixth kill right after one of the store's writes
             point = STORE_WRITES[(k // 6) % len(STORE_WRITES)]
             env = {KILL_AFTER_WRITE_ENV: point}
             proc = _start("run", str(job), "--run-dir", str(run_dir), env=env)
             _, err = proc.communicate(timeout=1800)
-            where = f"after writing {point}"
-        else:
-            proc = _start("run", str(job), "--run-dir", str(run_dir))
-            time.sleep(float(rng.uniform(4.0, max(10.0, ref_wall / 10))))
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-            _, err = proc.communicate(timeout=120)
-            where = _phase(err)
-        if proc.returncode == 0:
+            return proc.returncode, f"after writing {point}", err
+        proc = _start("run", str(job), "--run-dir", str(run_dir))
+        time.sleep(float(self.rng.uniform(4.0, self.latest_s)))
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+        return proc.returncode, _phase(err), err
+
+
+def _kill_cycle(job: Path, run_dir: Path, schedule: _Schedule, kills: int) -> Counter[str]:
+    """Kill one run up to ``kills`` times (fewer when it finishes first), checking the store
+    after each kill; then finish it, and kill and rerun its report."""
+    phases: Counter[str] = Counter()
+    finished: dict[str, float] = {}
+    cells: dict[str, int] = {}
+    for _ in range(kills):
+        code, where, err = schedule.kill_once(job, run_dir)
+        if code == 0:
             break  # the run finished before this kill's time
-        assert proc.returncode == -signal.SIGKILL, err[-3000:]
+        assert code == -signal.SIGKILL, err[-3000:]
         phases[where] += 1
         _stored_files_read(run_dir)
         now = _finished_nodes(run_dir)
@@ -148,16 +154,39 @@ def test_sigkill_anywhere_then_resume(tmp_path):
     _, err = again.communicate(timeout=600)
     assert again.returncode == 0, err[-2000:]
     assert (run_dir / "report" / "index.html").exists()
+    return phases
 
-    print(f"kill points ({sum(phases.values())}): {dict(phases)}")
-    assert sum(phases.values()) >= 20 and len(phases) >= 4, phases
+
+def _same_tables(run_dir: Path, reference: Path) -> None:
+    """The methods and paired episode keys of an uninterrupted run with the same seeds."""
     for cell in ("ppo-seed0", "ppo-seed1"):
         got = pd.read_parquet(run_dir / "cells" / cell / "episodes.parquet")
         want = pd.read_parquet(reference / "cells" / cell / "episodes.parquet")
         assert sorted(got["method"].unique()) == sorted(want["method"].unique())
-        key = ["method", "protocol", "split", "context_id", "episode_seed"]
+        key = ["context_id", "episode_seed"]
         paired = got[got["protocol"] == "paired"]
-        assert len(paired) == len(want[want["protocol"] == "paired"])
-        assert set(map(tuple, paired[key[3:]].values)) == set(
-            map(tuple, want[want["protocol"] == "paired"][key[3:]].values)
-        )
+        wanted = want[want["protocol"] == "paired"]
+        assert len(paired) == len(wanted)
+        assert set(map(tuple, paired[key].values)) == set(map(tuple, wanted[key].values))
+
+
+def test_sigkill_anywhere_then_resume(tmp_path):
+    job = _job(tmp_path)
+    reference = tmp_path / "reference"
+    start = time.perf_counter()
+    ref = _start("run", str(job), "--run-dir", str(reference))
+    _, err = ref.communicate(timeout=1800)
+    assert ref.returncode == 0, err[-3000:]
+    schedule = _Schedule(time.perf_counter() - start)
+    phases: Counter[str] = Counter()
+    # A run that finishes before the schedule's last kill (each resume redoes start-up, so
+    # how far a run gets between kills varies with the machine) is followed by another one,
+    # from scratch, that the schedule goes on killing: at least MIN_KILLS points in all.
+    runs = 0
+    while sum(phases.values()) < MIN_KILLS and runs < 3:
+        run_dir = tmp_path / f"killed-{runs}"
+        phases += _kill_cycle(job, run_dir, schedule, KILLS - sum(phases.values()))
+        _same_tables(run_dir, reference)
+        runs += 1
+    print(f"kill points ({sum(phases.values())}, {runs} run(s)): {dict(phases)}")
+    assert sum(phases.values()) >= MIN_KILLS and len(phases) >= 4, phases
