@@ -50,5 +50,6 @@ bench: setup
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py
+	$(PY) bench/tree_wall.py
 	$(PY) bench/serve.py
 	$(PY) bench/experiment_time.py
