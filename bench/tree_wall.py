@@ -1,10 +1,10 @@
-"""Tree wall time over its lower bound: how much the tree's scheduling (one Tuner per level,
-each level waiting for its slowest node) costs on top of the trials themselves.
+"""Tree wall time over its lower bound: how much the tree's scheduling costs on top of the
+trials themselves (the tree is one Tune experiment; a node's children start as soon as it
+is expanded, whatever the rest of its level is doing).
 
-The job is a depth-2 binary tree with siblings of very different sizes under
-``budget: proportional``: 200 toy contexts in four groups of 120/40/30/10, split by raw
-K-means (K = 2) on c1 at the root (160/40) and on c2 below, and the paper's rule with
-epsilon 1 so every child splits once. Node budgets are then 20k, 16k/4k, 12k/4k/3k/1k.
+The job is ``jobs/unbalanced-toy.yaml``: a depth-2 binary tree with siblings of very
+different sizes under ``budget: proportional`` (200 toy contexts in groups of 120/40/30/10;
+node budgets 20k, 16k/4k, 12k/4k/3k/1k env steps at the default root budget).
 
 The lower bound is ``max(critical path, total trial-seconds / CPUs)``: the longest chain of
 trial durations from the root to a leaf, or all trials packed perfectly on the CPUs. The
@@ -28,48 +28,13 @@ import tempfile
 from pathlib import Path
 
 import pandas as pd
-import yaml
 
 from common import write_result
 
 ROOT = Path(__file__).resolve().parents[1]
+JOB = ROOT / "jobs" / "unbalanced-toy.yaml"
 TARGET = 1.15
 CPUS = 2
-GROUPS = [  # (first id, last id, c1 mean, c2 mean)
-    (0, 119, -5.0, 4.0),
-    (120, 159, -5.0, 5.0),
-    (160, 189, 5.0, 4.0),
-    (190, 199, 5.0, 5.0),
-]
-
-
-def job_yaml(path: Path, env_steps: int) -> Path:
-    """The unbalanced depth-2 toy tree job."""
-
-    def feature(name: str, col: int) -> dict:
-        ranges = [
-            {"ids": [a, b], "dist": "normal", "mean": g[col], "std": 0.05} for a, b, *g in GROUPS
-        ]
-        return {"name": name, "kind": "effective", "ranges": ranges}
-
-    job = {
-        "name": "tree-wall",
-        "description": "Depth-2 tree with siblings of very different sizes (bench/tree_wall.py).",
-        "env": {"family": "toy"},
-        "contexts": {"n": 200, "seed": 0, "features": [feature("c1", 0), feature("c2", 1)]},
-        "training": {"algorithm": "ppo", "env_steps": env_steps},
-        "clustering": {"metric": "raw", "k": 2},
-        "tree": {
-            "rule": "paper",
-            "epsilon": 1.0,
-            "max_depth": 2,
-            "budget": "proportional",
-            "min_node_steps": 1000,
-            "prune": False,
-        },
-    }
-    path.write_text(yaml.safe_dump(job, sort_keys=False))
-    return path
 
 
 def bound_ratio(nodes: pd.DataFrame, cpus: int) -> dict[str, float]:
@@ -95,13 +60,13 @@ def bound_ratio(nodes: pd.DataFrame, cpus: int) -> dict[str, float]:
     }
 
 
-def run_local(job: Path, run_dir: Path) -> pd.DataFrame:
-    cmd = [sys.executable, "-m", "ctxtree", "run", str(job), "--run-dir", str(run_dir)]
+def run_local(job: list[str], run_dir: Path) -> pd.DataFrame:
+    cmd = [sys.executable, "-m", "ctxtree", "run", *job, "--run-dir", str(run_dir)]
     subprocess.run(cmd, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"}, cwd=ROOT)
     return pd.read_parquet(run_dir / "nodes.parquet")
 
 
-def run_cluster(job: Path, run_dir: Path, state: Path) -> pd.DataFrame:
+def run_cluster(job: list[str], run_dir: Path, state: Path) -> pd.DataFrame:
     """The same job submitted to a fresh two-node local cluster (1 CPU per node)."""
     script = ROOT / "deploy" / "local_cluster.sh"
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
@@ -111,7 +76,7 @@ def run_cluster(job: Path, run_dir: Path, state: Path) -> pd.DataFrame:
             key, value = line.removeprefix("export ").split("=", 1)
             env[key] = value
         cmd = ["ray", "job", "submit", "--working-dir", ".", "--", "python", "-m", "ctxtree"]
-        cmd += ["run", str(job), "--run-dir", str(run_dir)]
+        cmd += ["run", *job, "--run-dir", str(run_dir)]
         subprocess.run(cmd, check=True, env=env, cwd=ROOT)
     finally:
         subprocess.run(["bash", str(script), "stop", str(state)], check=False, env=env)
@@ -125,7 +90,7 @@ def main() -> None:
     parser.add_argument("--cluster", action="store_true", help="also on the two-node cluster")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="ctxtree-tree-wall-") as tmp:
-        job = job_yaml(Path(tmp) / "tree-wall.yaml", args.env_steps)
+        job = [str(JOB), "--set", f"training.env_steps={args.env_steps}"]
         local = [
             bound_ratio(run_local(job, Path(tmp) / f"local-{i}"), CPUS) for i in range(args.repeats)
         ]
@@ -148,8 +113,8 @@ def main() -> None:
         details={
             "local": local,
             "two_node_cluster": cluster or "not run (--cluster)",
-            "scheduling": "one Tuner per tree level; a level starts when all of the last "
-            "level's nodes are done",
+            "scheduling": "one Tune experiment for the whole tree; a node's children are "
+            "proposed as soon as it is expanded",
             "env_steps_root": args.env_steps,
         },
     )

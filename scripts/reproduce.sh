@@ -38,19 +38,37 @@ NOPRUNE=(dummy-pendulum dummy-acrobot)
 
 log() { echo "== $(date -u +%H:%M:%S) $*"; }
 
+# The wall time of a run over its invocations: runs/results/NAME.walls gets "start EPOCH" and
+# "end EPOCH RC" per invocation; one killed before its end (a session stopped) is closed at
+# its log's last write when the next invocation starts. (Lines "DATE SECONDS RC" are older.)
+close_killed() {  # close_killed WALLS LOG
+  if [[ -s $1 ]] && [[ $(tail -n 1 "$1") == start* ]]; then
+    echo "killed $(stat -c %Y "$2") -" >> "$1"
+  fi
+}
+wall_summary() {  # wall_summary WALLS -> "SECONDS INVOCATIONS KILLED"
+  awk '$1 == "start" {s = $2}
+       ($1 == "end" || $1 == "killed") && s {t += $2 - s; n++; k += ($1 == "killed"); s = 0}
+       $1 ~ /^[0-9][0-9][0-9][0-9]-/ {t += $2; n++}
+       END {print t + 0, n + 0, k + 0}' "$1"
+}
+
 # run_and_report NAME JOBFILE ARGS...: ctxtree run + report into docs/results/NAME
 run_and_report() {
   local name=$1 file=$2; shift 2
-  local out=docs/results/$name walls=runs/results/$name.walls
+  local out=docs/results/$name walls=runs/results/$name.walls log=runs/results/$name.log
   log "$name: python -m ctxtree run $file --run-dir runs/results/$name $*"
+  close_killed "$walls" "$log"
   local start; start=$(date +%s)
+  echo "start $start" >> "$walls"
   $PY -m ctxtree run "$file" --run-dir "runs/results/$name" "$@" \
-    > "runs/results/$name.out" 2>> "runs/results/$name.log"
+    > "runs/results/$name.out" 2>> "$log"
   local rc=$? wall=$(( $(date +%s) - start ))
-  echo "$(date -u +%F) $wall $rc" >> "$walls"  # one line per invocation (a resumed run has several)
+  echo "end $(date +%s) $rc" >> "$walls"
   rm -rf "$out" && mkdir -p "$out"  # no files of an earlier report left behind
   $PY -m ctxtree report "runs/results/$name" --out "$out" > /dev/null
-  local total; total=$(awk '{s += $2} END {print s}' "$walls")
+  local total invocations killed
+  read -r total invocations killed < <(wall_summary "$walls")
   {
     echo "# $name: how this report was made"
     echo
@@ -59,7 +77,7 @@ run_and_report() {
     echo "python -m ctxtree report runs/results/$name --out $out"
     echo '```'
     echo
-    echo "exit status $rc; wall time $((total / 60)) min $((total % 60)) s over $(wc -l < "$walls") invocation(s) on $(getconf _NPROCESSORS_ONLN) CPUs (machine shared with other work), $(date -u +%F)"
+    echo "exit status $rc; wall time $((total / 60)) min $((total % 60)) s over $invocations invocation(s) ($killed killed and resumed, counted to their log's last line) on $(getconf _NPROCESSORS_ONLN) CPUs (machine shared with other work), $(date -u +%F)"
   } > "$out/RUN.md"
   log "$name: exit $rc, $wall s"
   return $rc

@@ -64,6 +64,16 @@ def ctxtree_process(*args: str, extra_env: dict[str, str] | None = None) -> subp
     )
 
 
+def tree_trials(run_dir: Path) -> dict[str, Path]:
+    """node id -> its trial directory in a local run's tree experiment (``tune/tree``)."""
+    out = {}
+    for params in (Path(run_dir) / "tune" / "tree").glob("*/params.json"):
+        text = params.read_text()
+        if text.strip():  # Tune may be writing it
+            out[json.loads(text)["node_id"]] = params.parent
+    return out
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on right now."""
     with socket.socket() as s:

@@ -17,7 +17,7 @@ import pytest
 
 from ctxtree.tree.store import TreeStore
 
-from conftest import ROOT
+from conftest import ROOT, tree_trials
 
 SCRIPT = ROOT / "deploy" / "local_cluster.sh"
 JOB = ROOT / "jobs" / "demo-toy.yaml"
@@ -69,26 +69,26 @@ def _submit(env, run_dir: Path | str, *extra: str) -> subprocess.CompletedProces
     )
 
 
-def _wait_for_level_1(run_dir: Path, timeout: float = 600) -> None:
+def _wait_for_the_children(run_dir: Path, timeout: float = 600) -> None:
     deadline = time.time() + timeout
-    level = run_dir / "tune" / "level-1"
     while time.time() < deadline:
-        if level.exists() and any(level.rglob("result.json")):
+        trials = tree_trials(run_dir)
+        if any((d / "result.json").exists() for n, d in trials.items() if n != "0"):
             return
         time.sleep(0.5)
-    raise TimeoutError("level 1 never started")
+    raise TimeoutError("the root's children never started")
 
 
 def _job_id(out: str) -> str:
     return next(w.strip("'") for w in out.split() if w.strip("'").startswith("raysubmit_"))
 
 
-def _submit_until_level_1(env, run_dir: Path) -> str:
-    """Submit without waiting, return the job id once level 1 is training."""
+def _submit_until_the_children_train(env, run_dir: Path) -> str:
+    """Submit without waiting, return the job id once the root's children are training."""
     first = _submit(env, run_dir, "--no-wait")
     assert first.returncode == 0, first.stderr[-2000:]
     job_id = _job_id(first.stdout + first.stderr)
-    _wait_for_level_1(run_dir)
+    _wait_for_the_children(run_dir)
     return job_id
 
 
@@ -115,7 +115,7 @@ def test_a_submitted_job_keeps_its_run_and_tune_storage_in_the_bucket(cluster, s
     assert all(n.status == "done" for n in nodes.values())
     assert nodes["0.0"].ray_node_id != nodes["0.1"].ray_node_id  # one trial on the worker
     for node in nodes.values():  # written by the trial's node, read back by the driver
-        assert node.checkpoint.startswith(f"{uri}/tune/level-{node.depth}/")
+        assert node.checkpoint.startswith(f"{uri}/tune/tree/")
     assert TreeStore(uri).run.local_path() is None
 
 
@@ -140,7 +140,7 @@ def test_requests_without_the_token_are_refused(cluster):
 def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path):
     _, env = cluster
     run_dir = tmp_path / "run"
-    job_id = _submit_until_level_1(env, run_dir)
+    job_id = _submit_until_the_children_train(env, run_dir)
     live = subprocess.run(
         [sys.executable, "-m", "ctxtree", "status", str(run_dir)],
         cwd=ROOT,
@@ -164,10 +164,10 @@ def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path
     assert after.loc["0", "trial_end"] == root.trial_end
 
 
-def test_losing_the_worker_node_mid_level_is_survived(cluster, tmp_path):
+def test_losing_the_worker_node_while_the_children_train_is_survived(cluster, tmp_path):
     state, env = cluster
     run_dir = tmp_path / "run"
-    job_id = _submit_until_level_1(env, run_dir)
+    job_id = _submit_until_the_children_train(env, run_dir)
     subprocess.run(
         ["bash", str(SCRIPT), "stop-worker", str(state)], check=True, timeout=60, env=env
     )

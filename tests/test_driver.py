@@ -21,7 +21,7 @@ from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 from ctxtree.training.policy import load_module
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS, ctxtree_process
+from conftest import JOBS, ctxtree_process, tree_trials
 
 
 def _toy_job(tmp_path: Path, **tree) -> Path:
@@ -89,11 +89,10 @@ def test_members_partition_and_checkpoints_load(toy_run):
     assert sorted(leaf_ids) == sorted(all_ids)
 
 
-def test_siblings_trained_concurrently(toy_run):
+def test_children_start_after_their_parent_is_trained(toy_run):
     run_dir, _, _ = toy_run
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     a, b = nodes.loc["0.0"], nodes.loc["0.1"]
-    assert max(a.trial_start, b.trial_start) < min(a.trial_end, b.trial_end)
     assert nodes.loc["0", "trial_end"] <= min(a.trial_start, b.trial_start)
 
 
@@ -185,23 +184,22 @@ def _wait_for(predicate, timeout: float) -> None:
     raise TimeoutError("condition not reached")
 
 
-def test_sigkill_during_level_1_then_resume(tmp_path):
+def test_sigkill_while_the_children_train_then_resume(tmp_path):
     job = _toy_job(tmp_path)
     run_dir = tmp_path / "run"
     proc = _ctxtree("run", str(job), "--run-dir", str(run_dir))
 
-    def level1_training() -> bool:
-        return (run_dir / "tune" / "level-1").exists() and any(
-            (run_dir / "tune" / "level-1").rglob("checkpoint_*")
-        )
+    def a_child_checkpointed() -> bool:
+        trials = tree_trials(run_dir)
+        return any(any(d.glob("checkpoint_*")) for n, d in trials.items() if n != "0")
 
     try:
-        _wait_for(level1_training, timeout=600)
+        _wait_for(a_child_checkpointed, timeout=600)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     root_before = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id").loc["0"]
-    assert root_before.checkpoint.startswith("tune/level-0/")  # stored relative to the run
+    assert root_before.checkpoint.startswith("tune/tree/")  # stored relative to the run
     ckpt = run_dir / root_before.checkpoint
     ckpt_files = {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()}
     assert ckpt_files
@@ -211,7 +209,7 @@ def test_sigkill_during_level_1_then_resume(tmp_path):
     again = _ctxtree("run", str(job), "--run-dir", str(run_dir))
     _, err = again.communicate(timeout=900)
     assert again.returncode == 0, err[-3000:]
-    assert "resuming" in err and "restoring interrupted level 1" in err
+    assert "resuming" in err and "restoring the tree's trials" in err
     watched, _ = watch.communicate(timeout=60)  # it ends by itself once the run has finished
     assert watch.returncode == 0
     frames = watched.split("-- ")[1:]
@@ -223,7 +221,7 @@ def test_sigkill_during_level_1_then_resume(tmp_path):
     for col in ("checkpoint", "env_steps", "trial_start", "trial_end", "final_return"):
         assert root_after[col] == root_before[col], col
     assert {p: p.stat().st_mtime_ns for p in ckpt.rglob("*") if p.is_file()} == ckpt_files
-    assert "level 0: training" not in err  # the root was not retrained
+    assert "node 0: training" not in err  # the root was not retrained
 
 
 def test_a_node_that_keeps_failing_is_marked_failed_and_the_run_exits_1(tmp_path):
@@ -283,7 +281,7 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import parse_job
     from ctxtree.models.f0 import F0Module
-    from ctxtree.tree.trial import plan_trial, trial_trainable
+    from ctxtree.tree.trial import FixedPlans, plan_trial, trial_trainable
 
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 1000
@@ -291,7 +289,7 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     contexts = sample_contexts(job.contexts)
     plan = plan_trial(job, node_id="base", members=contexts.ids.tolist(), architecture="f0")
     tuner = tune.Tuner(
-        trial_trainable(job=job, contexts=contexts, plans=[plan]),
+        trial_trainable(job=job, contexts=contexts, plans=FixedPlans({"base": plan})),
         param_space={"node_id": tune.grid_search(["base"])},
         run_config=tune.RunConfig(storage_path=str(tmp_path), name="f0", verbose=0),
     )
@@ -300,32 +298,48 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
     assert isinstance(load_module(result.checkpoint.path), F0Module)
 
 
-def test_a_level_killed_before_its_first_trial_was_saved_resumes_with_its_nodes(
+def test_a_tree_killed_before_its_first_trial_was_saved_resumes_with_its_nodes(ray_local, tmp_path):
+    """Tune writes tuner.pkl as soon as a Tuner is made; a kill before the first trial was
+    saved leaves an experiment with no trials, which must resume into the whole tree."""
+    from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.job import load_job
+    from ctxtree.tree.driver import _new_tree, _tree_tuner, run_job
+
+    job = load_job(_toy_job(tmp_path, max_depth=1))
+    contexts = sample_contexts(job.contexts)
+    store = TreeStore(str(tmp_path / "run"))
+    store.start_or_resume(job, contexts, _new_tree(job, contexts))
+    _tree_tuner(job, store, contexts)  # made, never fitted: what such a kill leaves
+    outcome = run_job(job, str(tmp_path / "run"))
+    nodes = store.read_tree().nodes
+    assert outcome.ok and set(nodes) == {"0", "0.0", "0.1"}, [n.error for n in nodes.values()]
+
+
+def test_baselines_killed_before_their_first_trial_was_saved_resume_with_their_nodes(
     ray_local, tmp_path
 ):
-    """Tune writes tuner.pkl (without the param space) as soon as a Tuner is made; a kill
-    before the first trial was saved restored as one trial without a node id (seen in CI:
-    KeyError 'node_id', the node marked failed)."""
+    """The same for the baselines' Tuner, whose param space tuner.pkl leaves out (seen in
+    CI: restored as one trial without a node id, KeyError 'node_id')."""
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import parse_job
-    from ctxtree.tree.driver import _tuner, train_level
     from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
     from ctxtree.tree.trial import plan_trial
+    from ctxtree.tree.tuners import policies_tuner, train_policies
 
     data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
     data["training"]["env_steps"] = 1000
     job = parse_job(data)
     contexts = sample_contexts(job.contexts)
     store = TreeStore(str(tmp_path / "run"))
-    level = [
-        NodeRecord(f"0.{j}", "0", 1, "ppo", n_contexts=20, members=list(range(20 * j, 20 * j + 20)))
+    nodes = [
+        NodeRecord(f"b{j}", None, 0, "ppo", n_contexts=20, members=list(range(20 * j, 20 * j + 20)))
         for j in range(2)
     ]
-    plans = [plan_trial(job, node_id=n.node_id, members=n.members) for n in level]
-    _tuner(job, store, contexts, level, plans)  # made, never fitted: what such a kill leaves
-    state = TreeState(nodes={n.node_id: n for n in level})
-    train_level(job, store, contexts, level, state, plans=plans)
-    assert [n.status for n in level] == [NodeStatus.DONE, NodeStatus.DONE], [n.error for n in level]
+    plans = [plan_trial(job, node_id=n.node_id, members=n.members) for n in nodes]
+    policies_tuner(job=job, store=store, contexts=contexts, nodes=nodes, plans=plans)  # never fit
+    state = TreeState(nodes={n.node_id: n for n in nodes})
+    train_policies(job=job, store=store, contexts=contexts, nodes=nodes, state=state, plans=plans)
+    assert [n.status for n in nodes] == [NodeStatus.DONE, NodeStatus.DONE], [n.error for n in nodes]
 
 
 def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_path):
@@ -352,3 +366,47 @@ def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_pa
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert list(nodes.index) == ["0"] and nodes.loc["0", "status"] == "done"
     assert nodes.loc["0", "env_steps"] >= 2000
+
+
+def test_a_small_clusters_children_train_while_its_large_sibling_still_does(tmp_path):
+    """Siblings train side by side, and there is no level barrier: the 40-context child's
+    children start before the 160-context child (four times its budget) is done."""
+    run_dir = tmp_path / "run"
+    job = str(JOBS / "unbalanced-toy.yaml")
+    proc = _ctxtree("run", job, "--run-dir", str(run_dir))
+    _, err = proc.communicate(timeout=900)
+    assert proc.returncode == 0, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert len(nodes) == 7 and (nodes.status == "done").all()
+    children = nodes[nodes.depth == 1].sort_values("n_contexts")
+    small, large = children.index
+    assert list(children.n_contexts) == [40, 160]
+    a, b = nodes.loc[small], nodes.loc[large]
+    assert max(a.trial_start, b.trial_start) < min(a.trial_end, b.trial_end)
+    grandchildren = nodes[nodes.parent_id == small]
+    assert len(grandchildren) == 2
+    assert grandchildren.trial_start.min() < nodes.loc[large, "trial_end"]
+
+
+def test_a_trial_reads_its_nodes_plan_from_the_store_and_none_once_it_is_recorded(tmp_path):
+    from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.job import load_job
+    from ctxtree.tree.driver import _new_tree
+    from ctxtree.tree.store import NodeRecord, NodeStatus
+    from ctxtree.tree.trial import StoredPlans, node_budget
+
+    job = load_job(_toy_job(tmp_path, init="parent", budget="proportional"))
+    contexts = sample_contexts(job.contexts)
+    store = TreeStore(str(tmp_path / "run"))
+    state, _ = store.start_or_resume(job, contexts, _new_tree(job, contexts))
+    plans = StoredPlans(job=job, run_dir=store.run.location)
+    assert plans.plan("0").context_ids == tuple(range(40)) and plans.plan("0.0") is None
+    root = state.nodes["0"]
+    root.status, root.checkpoint, root.split = NodeStatus.DONE, str(tmp_path / "ckpt"), True
+    child = NodeRecord("0.0", "0", 1, "ppo", n_contexts=10, members=list(range(10)))
+    state.nodes["0.0"] = child
+    store.write_tree(state)
+    plan = plans.plan("0.0")
+    assert plans.plan("0") is None  # recorded: a resumed trial of it trains nothing
+    assert plan.context_ids == tuple(range(10)) and plan.parent_checkpoint == root.checkpoint
+    assert plan.env_steps == node_budget(job, 10)

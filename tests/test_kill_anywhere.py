@@ -52,10 +52,10 @@ def _phase(stderr: str) -> str:
     lines = [x for x in stderr.splitlines() if x.startswith("[ctxtree")]
     last = lines[-1] if lines else ""
     for pattern, phase in [
-        (r"level 0: training|node 0: \d+ env", "root"),
-        (r"level [12]: training|node 0\.\S+: \d+ env", "mid-level"),
+        (r"node 0: (training|\d+ env)", "root"),
+        (r"node 0\.\S+: (training|\d+ env)", "inner nodes"),
         (r"node \S+: (split|leaf)", "embed/cluster/store"),
-        (r"baselines|node (base|direct|oracle)\S*: \d+", "baselines"),
+        (r"training \d+ polic|node (base|direct|oracle)\S*: \d+", "baselines"),
         (r"evaluating", "evaluation"),
         (r"cell \d/\d", "between cells"),
         (r"starting|resuming", "start"),

@@ -82,7 +82,7 @@ def s3_run(s3, tmp_path_factory) -> str:
     again = ctxtree_process("run", str(job), "--run-dir", uri)
     _, err = again.communicate(timeout=900)
     assert again.returncode == 0, err[-3000:]
-    assert "resuming" in err and "level 0: training" not in err  # the root was not retrained
+    assert "resuming" in err and "node 0: training" not in err  # the root was not retrained
     after = run.read_table("nodes.parquet").to_pandas().set_index("node_id").loc["0"]
     assert (after.trial_start, after.checkpoint) == (root.trial_start, root.checkpoint)
     return uri
@@ -96,7 +96,7 @@ def test_a_run_lives_in_the_bucket_with_its_checkpoints(s3_run):
     assert set(nodes) == {"0", "0.0", "0.1"}
     for node in nodes.values():
         assert node.status == "done" and node.checkpoint.startswith(f"{s3_run}/tune/")
-    assert any(k.startswith("tune/level-1/") and "/checkpoint_" in k for k in keys)
+    assert any(k.startswith("tune/tree/") and "/checkpoint_" in k for k in keys)
 
 
 def test_tree_and_status_read_the_bucket(s3_run):

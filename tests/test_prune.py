@@ -11,16 +11,11 @@ from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
-from ctxtree.tree.prune import beats_parent, judged_parents
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.prune import beats_parent
+from ctxtree.tree.store import NodeStatus, TreeStore
 from ctxtree.tree.view import render_tree
 
 from conftest import JOBS
-
-
-def _node(node_id: str, parent: str | None, status=NodeStatus.DONE, split=None) -> NodeRecord:
-    depth = 0 if parent is None else node_id.count(".")
-    return NodeRecord(node_id, parent, depth, "ppo", status=status, split=split)
 
 
 def test_a_child_beats_its_parent_only_when_better_and_significant():
@@ -30,26 +25,6 @@ def test_a_child_beats_its_parent_only_when_better_and_significant():
     assert beats_parent(cmp(0.5, 0.01), 0.05)
     assert not beats_parent(cmp(0.5, 0.2), 0.05)
     assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
-
-
-def test_only_fully_trained_splits_are_judged():
-    state = TreeState(
-        nodes={
-            n.node_id: n
-            for n in [
-                _node("0", None, split=True),
-                _node("0.0", "0", split=True),
-                _node("0.1", "0", split=False),
-                _node("0.0.0", "0.0"),
-                _node("0.0.1", "0.0", status=NodeStatus.FAILED),
-            ]
-        }
-    )
-    level1 = [state.nodes["0.0"], state.nodes["0.1"]]
-    assert [p.node_id for p in judged_parents(level1, state)] == ["0"]
-    level2 = [state.nodes["0.0.0"], state.nodes["0.0.1"]]
-    assert judged_parents(level2, state) == []  # a child failed: nothing to judge
-    assert judged_parents([state.nodes["0"]], state) == []  # the root has no parent
 
 
 def _toy(**tree) -> JobConfig:

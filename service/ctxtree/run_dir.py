@@ -102,9 +102,15 @@ class RunDir:
         """The directory on local disk, or None for object storage."""
         return Path(self.root) if isinstance(self.fs, pafs.LocalFileSystem) else None
 
+    @property
+    def location(self) -> str:
+        """The directory as any process finds it: its URI on object storage, else its
+        absolute local path (Tune's trials run in other working directories)."""
+        return self.uri if "://" in self.uri else self.root.rstrip("/")
+
     def tune_storage(self) -> str:
         """Where the run's Tune experiments live: ``<run_dir>/tune`` (a path or URI)."""
-        return f"{self.uri}/tune" if "://" in self.uri else self.path("tune")
+        return f"{self.location}/tune"
 
     def exists(self, name: str) -> bool:
         return self.fs.get_file_info(self.path(name)).type != pafs.FileType.NotFound

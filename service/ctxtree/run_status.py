@@ -2,7 +2,7 @@
 
 Nodes stored as done or failed are read from ``nodes.parquet``; a pending node whose Tune
 trial has reported is *running*, with the env steps and return of its latest report (read
-from the trial's ``result.json`` under ``<run_dir>/tune/level-<d>/``), so the command is
+from the trial's ``result.json`` under ``<run_dir>/tune/``), so the command is
 useful while a job runs, locally or from any machine that sees the run directory.
 """
 
@@ -32,19 +32,22 @@ class NodeReport:
     detail: str
 
 
-def _live_reports(store: TreeStore, depth: int) -> dict[str, dict]:
-    """node id -> latest trial report of the level-``depth`` Tuner (empty if none yet)."""
-    level = store.run.child(f"tune/level-{depth}")
-    selector = pafs.FileSelector(level.root, recursive=True, allow_not_found=True)
+def _live_reports(store: TreeStore) -> dict[str, dict]:
+    """node id -> latest trial report in the run's Tune experiments (empty if none yet)."""
+    tune_dir = store.run.child("tune")
+    selector = pafs.FileSelector(tune_dir.root, recursive=True, allow_not_found=True)
     reports: dict[str, dict] = {}
-    for info in level.fs.get_file_info(selector):
+    for info in tune_dir.fs.get_file_info(selector):
         if not info.path.endswith("/result.json"):
             continue
-        with level.fs.open_input_stream(info.path) as src:
+        with tune_dir.fs.open_input_stream(info.path) as src:
             lines = [ln for ln in src.read().decode().splitlines() if ln.strip()]
         rows = [json.loads(ln) for ln in lines]
-        if rows:
-            best = max((r.get("return_mean", -math.inf) for r in rows), default=None)
+        if not rows or "node_id" not in rows[-1]:
+            continue
+        best = max((r.get("return_mean", -math.inf) for r in rows), default=None)
+        latest = reports.get(rows[-1]["node_id"])
+        if latest is None or rows[-1].get("now", 0) >= latest.get("now", 0):
             reports[rows[-1]["node_id"]] = {**rows[-1], "best_return": best}
     return reports
 
@@ -58,8 +61,7 @@ def run_status(run_dir: str) -> list[NodeReport]:
         value = row["return_mean"]
         if value is not None and math.isfinite(value):
             best[row["node_id"]] = max(best.get(row["node_id"], -math.inf), value)
-    depths = {n.depth for n in state.pending()}
-    live = {k: v for d in depths for k, v in _live_reports(store, d).items()}
+    live = _live_reports(store) if state.pending() else {}
     out = []
     for node in sorted(state.nodes.values(), key=lambda n: (n.depth, n.node_id)):
         if node.status == NodeStatus.PENDING and node.node_id in live:

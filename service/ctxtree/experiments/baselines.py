@@ -25,10 +25,10 @@ from ctxtree.experiments.methods import MethodName
 from ctxtree.training.policy import GreedyPolicy, act_routed
 from ctxtree.tree.clustering import ContextScaling, direct_partition
 from ctxtree.tree.composite import CompositePolicy
-from ctxtree.tree.driver import log, train_level
 from ctxtree.tree.routing import ByGroup, NearestCentroid, Router, Single, UnseenRule
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
 from ctxtree.tree.trial import plan_trial
+from ctxtree.tree.tuners import train_policies
 
 BASELINES = ("base_fair", "base", "direct", "oracle")  # base_fair first: the longest trial
 
@@ -119,8 +119,9 @@ def train_baselines(
                     env_steps=fair_steps if method.family == "base_fair" else None,
                 )
             )
-        log(f"baselines: {', '.join(n.node_id for n in pending)}")
-        train_level(job, store, contexts, pending, state, plans=plans)
+        train_policies(
+            job=job, store=store, contexts=contexts, nodes=pending, state=state, plans=plans
+        )
         store.write_tree(state)
     return state
 

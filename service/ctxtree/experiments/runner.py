@@ -33,7 +33,8 @@ from ctxtree.ray_session import on_this_node, start_ray
 from ctxtree.run_dir import CELL_TABLES, RunDir
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.rollout import paired_episode_set
-from ctxtree.tree.driver import log, run_job
+from ctxtree.tree.driver import run_job
+from ctxtree.tree.progress import log
 from ctxtree.tree.store import NodeStatus, TreeStore
 
 

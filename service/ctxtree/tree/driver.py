@@ -1,42 +1,49 @@
 """Algorithm 1 on Ray Tune: train -> judge -> embed -> cluster -> decide -> fan out -> store
--> recurse.
+-> recurse, node by node.
 
-The driver keeps the cluster tree. Each level of the tree is one Tune ``Tuner`` whose trials
-are that level's nodes (one CPU each, so they run in parallel as the cluster allows); Tune
-runs are never nested in trials. After a level, splits that did not pay are undone
-(``tree.prune``, :mod:`ctxtree.tree.prune`); then the driver loads each trained node's F1
-module from its checkpoint, embeds the node's contexts with its critic's context tower,
-applies the split rule and adds the children as pending nodes of the next level. The tree is
-stored after every level; a rerun on the same run directory continues where it stopped
-(finished nodes are kept, an interrupted level's Tuner is restored).
+The driver keeps the cluster tree; the whole tree is one Tune experiment whose trials are
+its nodes (one CPU each, as many at once as the cluster allows; Tune runs are never nested
+in trials). Tune asks the driver for trials (:class:`~ctxtree.tree.tune_hooks.NodeSearcher`)
+and tells it when one ends; the driver then records the node, judges the split that made it
+once its siblings are trained too (``tree.prune``, :mod:`ctxtree.tree.prune`), embeds the
+node's contexts with its critic's context tower, applies the split rule, adds the children
+as pending nodes and stores the tree, so a node's children start as soon as it is expanded,
+whatever the rest of its level is doing (:mod:`ctxtree.tree.schedule` says what is ready).
+A rerun on the same run directory continues where it stopped: finished nodes are kept and
+Tune's experiment is restored (interrupted trials resume from their checkpoints).
 """
 
 from __future__ import annotations
 
-import sys
-import time
+import contextlib
+import os
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+import ray
 from ray import tune
-from ray.tune import Callback
+from ray.tune.experiment import Trial
 
 from ctxtree.config import JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
-from ctxtree.run_dir import location_of
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition
-from ctxtree.tree.prune import prune_level
+from ctxtree.tree.progress import log
+from ctxtree.tree.prune import Judgement, finish_judgement, start_judgement
+from ctxtree.tree.schedule import next_work, tree_finished
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
-from ctxtree.tree.tracking import tracker_callbacks
-from ctxtree.tree.trial import TrialPlan, plan_trial, trial_trainable
+from ctxtree.tree.trial import StoredPlans, trial_trainable
+from ctxtree.tree.tune_hooks import FINISHED, GrowthCallback, NodeSearcher, growing
+from ctxtree.tree.tuners import record_trial, restorable, run_config
 
 ROOT_ID = "0"
+EXPERIMENT = "tree"
+"""The tree's Tune experiment, under ``<run_dir>/tune``."""
 
 
 @dataclass(frozen=True)
@@ -52,27 +59,6 @@ class RunOutcome:
     @property
     def ok(self) -> bool:
         return not self.failed
-
-
-def log(message: str) -> None:
-    """Progress goes to stderr (results go to stdout)."""
-    print(f"[ctxtree {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
-
-
-class _Progress(Callback):
-    """Prints each node's env steps and return as its trial reports."""
-
-    def on_trial_result(
-        self, iteration: int, trials: list, trial: Any, result: dict, **info: Any
-    ) -> None:
-        ret = result.get("return_mean", float("nan"))
-        log(
-            f"  node {result.get('node_id')}: {int(result.get('env_steps', 0))} env steps, "
-            f"return {ret:.2f}"
-        )
-
-    def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-        log(f"  trial {trial.trial_id} failed (Tune retries it if attempts are left)")
 
 
 # ------------------------------------------------------------------------------ the story
@@ -96,17 +82,90 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
         f"{store.run.tune_storage()}"
     )
     start_ray(address)
-    while pending := state.pending():
-        depth = min(n.depth for n in pending)
-        level = [n for n in pending if n.depth == depth]
-        train_level(job, store, contexts, level, state)  # train (one Tuner, in parallel)
-        for parent in prune_level(job, contexts, level, state):  # did the split pay?
-            log(f"node {parent}: {state.nodes[parent].split_reason}")
-        for node in level:
-            if node.status == NodeStatus.DONE:
-                expand(job, contexts, node, state)  # embed, cluster, decide, fan out
-        store.write_tree(state)  # store after every level
+    grower = TreeGrower(job=job, store=store, contexts=contexts, state=state)
+    grower.advance()  # what a killed run left undone: judgements, expansions
+    if not tree_finished(state, prune=job.tree.prune):
+        with growing(grower), _pending_trials():
+            _tree_tuner(job, store, contexts).fit()  # train, and grow as trials end
+    if not tree_finished(state, prune=job.tree.prune):
+        pending = ", ".join(n.node_id for n in state.pending()) or "none"
+        raise RuntimeError(f"the tree's Tune experiment ended early (pending: {pending})")
     return _outcome(store, state)
+
+
+class TreeGrower:
+    """The driver's side of the tree's experiment: records each ended trial, judges, embeds,
+    clusters, decides and fans out as soon as the tree allows, and stores after each change.
+    """
+
+    def __init__(
+        self, *, job: JobConfig, store: TreeStore, contexts: ContextSet, state: TreeState
+    ) -> None:
+        self.job, self.store, self.contexts, self.state = job, store, contexts, state
+        self.live: set[str] = set()
+        """Nodes with a trial that has not ended (Tune's trials, or one just proposed)."""
+        self.judging: dict[str, Judgement] = {}
+
+    def next_node(self) -> str | None:
+        """A pending node for Tune to train (largest first), None for now, or FINISHED.
+
+        The tree is advanced first: while no trial is live, Tune only calls this (about once
+        a second), not its step callbacks, so judgements are collected here too.
+        """
+        self.advance()
+        work = next_work(self.state, prune=self.job.tree.prune, busy=self._busy())
+        if work.train:
+            node = work.train[0]
+            self.live.add(node.node_id)
+            log(f"node {node.node_id}: training ({node.n_contexts} contexts)")
+            return node.node_id
+        if self.live or self.judging or work.judge or work.expand:
+            return None
+        return FINISHED
+
+    def on_step(self, trials: list[Trial]) -> None:
+        """Follow Tune's live trials; collect finished judgements and grow the tree."""
+        self.live = {
+            t.config.get("node_id")
+            for t in trials
+            if t.status not in (Trial.TERMINATED, Trial.ERROR)
+        }
+        self.advance()
+
+    def on_trial_end(self, trial: Trial, *, failed: bool) -> None:
+        """Record the node of an ended trial (if still pending), then grow the tree."""
+        node = self.state.nodes.get(trial.config.get("node_id"))
+        self.live.discard(trial.config.get("node_id"))
+        if node is None or node.status != NodeStatus.PENDING:
+            return  # a resumed trial of a node recorded before the kill (it trained nothing)
+        error = _trial_error(trial) if failed else None
+        record_trial(
+            node, self.state, checkpoint=trial.checkpoint, metrics=trial.last_result, error=error
+        )
+        self.advance(changed=True)
+
+    def advance(self, *, changed: bool = False) -> None:
+        """Every step the tree allows now, short of training: finish and start judgements,
+        expand trained nodes; store the tree when anything changed."""
+        for parent_id, judgement in list(self.judging.items()):
+            if judgement.ready():
+                del self.judging[parent_id]
+                if finish_judgement(self.job, self.state, judgement):  # did the split pay?
+                    log(f"node {parent_id}: {self.state.nodes[parent_id].split_reason}")
+                changed = True
+        work = next_work(self.state, prune=self.job.tree.prune, busy=self._busy())
+        for parent in work.judge:
+            self.judging[parent.node_id] = start_judgement(
+                self.job, self.contexts, parent, self.state
+            )
+        for node in work.expand:
+            expand(self.job, self.contexts, node, self.state)  # embed, cluster, decide, fan out
+            changed = True
+        if changed:
+            self.store.write_tree(self.state)  # store after every change
+
+    def _busy(self) -> set[str]:
+        return self.live | set(self.judging)
 
 
 def _new_tree(job: JobConfig, contexts: ContextSet) -> TreeState:
@@ -119,36 +178,6 @@ def _new_tree(job: JobConfig, contexts: ContextSet) -> TreeState:
         members=[int(c) for c in contexts.ids],
     )
     return TreeState(nodes={ROOT_ID: root})
-
-
-def train_level(
-    job: JobConfig,
-    store: TreeStore,
-    contexts: ContextSet,
-    level: list[NodeRecord],
-    state: TreeState,
-    *,
-    plans: list[TrialPlan] | None = None,
-) -> None:
-    """Train every node of one level as trials of one Tuner; record what each spent.
-
-    Args:
-        plans: one per node of ``level``; None plans Algorithm 1's nodes (F1, the tree's
-            budget rule, parent init as configured).
-    """
-    log(
-        f"level {level[0].depth}: training {len(level)} node(s) "
-        + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in level)
-    )
-    plans = plans or [_trial_plan(job, n, state) for n in level]
-    tuner = _tuner(job, store, contexts, level, plans)
-    results = tuner.fit()
-    by_node = {}
-    for i in range(len(results)):
-        result = results[i]
-        by_node[(result.config or {})["node_id"]] = result
-    for node in level:
-        _record_trial(node, by_node.get(node.node_id), state)
 
 
 def expand(job: JobConfig, contexts: ContextSet, node: NodeRecord, state: TreeState) -> None:
@@ -195,90 +224,52 @@ def _children(node: NodeRecord, member_ids: np.ndarray, part: Partition) -> list
 # ------------------------------------------------------------------------------ details
 
 
-def _tuner(
-    job: JobConfig,
-    store: TreeStore,
-    contexts: ContextSet,
-    level: list[NodeRecord],
-    plans: list[TrialPlan],
-) -> tune.Tuner:
-    """The level's Tuner; restored when an earlier run of this level was interrupted."""
-    storage = store.run.tune_storage()
-    name = f"level-{level[0].depth}"
-    trainable = trial_trainable(job=job, contexts=contexts, plans=plans)
-    experiment = f"{storage}/{name}"
-    param_space = {"node_id": tune.grid_search([n.node_id for n in level])}
-    if tune.Tuner.can_restore(experiment):
-        log(f"restoring interrupted level {level[0].depth} from {experiment}")
-        # The param space again: Tune's tuner.pkl (written when a Tuner is made) leaves it
-        # out, so a level killed before its first trial was saved would restore as one
-        # trial with an empty config.
+def _tree_tuner(job: JobConfig, store: TreeStore, contexts: ContextSet) -> tune.Tuner:
+    """The tree's Tuner: its trials are proposed by the driver; restored after a kill."""
+    experiment = f"{store.run.tune_storage()}/{EXPERIMENT}"
+    trainable = trial_trainable(
+        job=job, contexts=contexts, plans=StoredPlans(job=job, run_dir=store.run.location)
+    )
+    if restorable(experiment):
+        log(f"restoring the tree's trials from {experiment}")
+        # errored trials stay errored: their nodes are stored as failed
         return tune.Tuner.restore(
-            experiment,
-            trainable=trainable,
-            param_space=param_space,
-            resume_unfinished=True,
-            resume_errored=True,
+            experiment, trainable=trainable, resume_unfinished=True, resume_errored=False
         )
     return tune.Tuner(
         trainable,
-        param_space=param_space,
-        # reuse_actors stays off (Ray's default): with it, a trial restored after a SIGKILL
-        # once started without its config (KeyError: 'node_id', 1 of 2 runs under load).
-        run_config=tune.RunConfig(
-            name=name,
-            storage_path=storage,
-            verbose=0,
-            # the trials' group in a tracker: "<cell>/algo1", "<cell>/baselines" or the run
-            callbacks=[_Progress(), *tracker_callbacks(job, group=_group(store))],
-            failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
-            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
-        ),
+        # reuse_actors: a node's trial runs in the process of an ended one (no process start
+        # per node: bench/tree_wall.py measured 1.36x -> 1.06x the lower bound)
+        tune_config=tune.TuneConfig(search_alg=NodeSearcher(), num_samples=-1, reuse_actors=True),
+        run_config=run_config(job, store, name=EXPERIMENT, callbacks=(GrowthCallback(),)),
     )
 
 
-def _group(store: TreeStore) -> str:
-    """The last two parts of a tree's run directory (``ppo-seed0/algo1``, ``runs/toy``)."""
-    return "/".join(store.uri.rstrip("/").split("/")[-2:])
+@contextlib.contextmanager
+def _pending_trials() -> Iterator[None]:
+    """Let Tune start as many trials at once as the cluster has CPUs while the tree grows.
 
-
-def _trial_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
-    """What the trial of an Algorithm 1 node trains on, and where it starts from."""
-    parent = state.nodes.get(node.parent_id) if node.parent_id else None
-    init = parent.checkpoint if (parent and job.tree.init == "parent") else None
-    return plan_trial(job, node_id=node.node_id, members=node.members, parent_checkpoint=init)
-
-
-def _record_trial(node: NodeRecord, result: Any, state: TreeState) -> None:
-    """Copy a trial's outcome into its node (done with checkpoint, or failed with error)."""
-    if result is None or result.error is not None or result.checkpoint is None:
-        node.status = NodeStatus.FAILED
-        node.error = repr(result.error) if result is not None else "trial did not run"
-        log(f"node {node.node_id} failed: {node.error}")
+    For a custom searcher Tune keeps one pending trial (``TUNE_MAX_PENDING_TRIALS_PG``), so
+    the processes of nodes proposed together would start one after another; a value the
+    user set is kept.
+    """
+    key = "TUNE_MAX_PENDING_TRIALS_PG"
+    if key in os.environ:
+        yield
         return
-    m = result.metrics
-    node.status = NodeStatus.DONE
-    node.checkpoint = location_of(result.checkpoint.path, result.checkpoint.filesystem)
-    node.env_steps = int(m.get("env_steps", 0))
-    node.final_return = float(m.get("return_mean", float("nan")))
-    node.trial_start, node.trial_end = float(m["trial_start"]), float(m["now"])
-    node.wall_s = node.trial_end - node.trial_start
-    node.ray_node_id = m.get("ray_node_id")
-    df = result.metrics_dataframe
-    # A resumed trial reports its whole curve again (Tune keeps the restored trial's
-    # results), so the node's stored curve is replaced, not appended to.
-    state.history = [h for h in state.history if h["node_id"] != node.node_id]
-    if df is not None:
-        state.history += [
-            {
-                "node_id": node.node_id,
-                "iteration": int(r["iteration"]),
-                "env_steps": int(r["env_steps"]),
-                "return_mean": float(r["return_mean"]),
-                "wall_s": float(r["wall_s"]),
-            }
-            for r in df.to_dict("records")
-        ]
+    os.environ[key] = str(max(1, int(ray.cluster_resources().get("CPU", 1))))
+    try:
+        yield
+    finally:
+        os.environ.pop(key, None)
+
+
+def _trial_error(trial: Trial) -> str:
+    """A failed trial's error, as its error file holds it."""
+    try:
+        return str(trial.get_error())
+    except Exception as exc:  # the error file is the only record; say that it is missing
+        return f"trial {trial.trial_id} failed ({type(exc).__name__} reading its error file)"
 
 
 def _record_decision(node: NodeRecord, decision: SplitDecision) -> None:

@@ -7,13 +7,16 @@ The comparison is the paired protocol's: a seeded episode set on the child's con
 initial-state seed, tested with a two-sided paired t-test. A child *beats* its parent when
 its mean return is higher with p < ``tree.prune_alpha``. When none does, the children are kept
 in the store with status ``pruned`` and their numbers, and the parent is a leaf again (the
-composite routes its contexts to it; its children are never expanded).
+composite routes its contexts to it; its children are never expanded). Which splits are
+ready to be judged is :mod:`ctxtree.tree.schedule`'s answer; the comparisons run as Ray
+tasks while the tree's other trials go on.
 """
 
 from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import Any
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
@@ -58,45 +61,55 @@ def beats_parent(result: PairedComparison, alpha: float) -> bool:
     return result.mean_difference > 0 and result.p_value < alpha
 
 
-def judged_parents(level: list[NodeRecord], state: TreeState) -> list[NodeRecord]:
-    """Parents of ``level`` whose split is to be judged: every child trained, none pruned."""
-    parents = dict.fromkeys(n.parent_id for n in level if n.parent_id is not None)
-    out = []
-    for pid in parents:
-        parent = state.nodes[pid]
-        kids = state.children(pid)
-        if parent.split and kids and all(k.status == NodeStatus.DONE for k in kids):
-            out.append(parent)
-    return out
+@dataclass(frozen=True)
+class Judgement:
+    """The comparisons of one split's children with their parent, running as Ray tasks."""
+
+    parent_id: str
+    comparisons: dict[str, Any]
+    """child id -> the Ray object ref of its :class:`PairedComparison`."""
+
+    def ready(self) -> bool:
+        """Every comparison has finished (never blocks)."""
+        import ray
+
+        refs = list(self.comparisons.values())
+        done, _ = ray.wait(refs, num_returns=len(refs), timeout=0)
+        return len(done) == len(refs)
 
 
-def prune_level(
-    job: JobConfig, contexts: ContextSet, level: list[NodeRecord], state: TreeState
-) -> list[str]:
-    """Judge the splits that made ``level``; undo those that did not pay.
+def start_judgement(
+    job: JobConfig, contexts: ContextSet, parent: NodeRecord, state: TreeState
+) -> Judgement:
+    """Start comparing each child of ``parent`` with it (one Ray task per child).
+
+    The tasks reserve no CPU: judging is the driver's work, like embedding and clustering,
+    and runs beside the trials; with a CPU each it could wait for good behind the one ended
+    trial's process that Tune keeps for the next trial (``reuse_actors``).
+    """
+    task = on_this_node(compare_with_parent, num_cpus=0)
+    tests = [_child_test(job, contexts, parent, c) for c in state.children(parent.node_id)]
+    return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
+
+
+def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> bool:
+    """Record each child's comparison; undo the split when no child beat its parent.
 
     Returns:
-        The ids of the parents whose split was undone.
+        Whether the split was undone.
     """
     import ray
 
-    parents = judged_parents(level, state) if job.tree.prune else []
-    tests = [_child_test(job, contexts, p, c) for p in parents for c in state.children(p.node_id)]
-    if not tests:
-        return []
-    task = on_this_node(compare_with_parent)
-    results = dict(
-        zip([t.child_id for t in tests], ray.get([task.remote(t) for t in tests]), strict=True)
-    )
-    undone = []
-    for parent in parents:
-        kids = state.children(parent.node_id)
-        for kid in kids:
-            _record(kid, results[kid.node_id])
-        if not any(beats_parent(results[k.node_id], job.tree.prune_alpha) for k in kids):
-            _undo(parent, kids, alpha=job.tree.prune_alpha)
-            undone.append(parent.node_id)
-    return undone
+    refs = judgement.comparisons
+    results = dict(zip(refs, ray.get(list(refs.values())), strict=True))
+    parent = state.nodes[judgement.parent_id]
+    kids = state.children(parent.node_id)
+    for kid in kids:
+        _record(kid, results[kid.node_id])
+    if any(beats_parent(results[k.node_id], job.tree.prune_alpha) for k in kids):
+        return False
+    _undo(parent, kids, alpha=job.tree.prune_alpha)
+    return True
 
 
 def _child_test(

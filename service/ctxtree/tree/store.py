@@ -228,14 +228,10 @@ class TreeStore:
         rows["checkpoint"] = [self._stored_location(c) for c in rows["checkpoint"]]
         self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
 
-    def _base(self) -> str:
-        """What stored relative locations are relative to: the directory's path or URI."""
-        return self.run.uri if "://" in self.run.uri else self.run.root.rstrip("/")
-
     def _stored_location(self, location: str | None) -> str | None:
         """A checkpoint inside the run directory is stored relative to it (so the run can be
         moved or copied, to another disk or bucket); one elsewhere as it is."""
-        prefix = self._base() + "/"
+        prefix = self.run.location + "/"
         if location is not None and location.startswith(prefix):
             return location[len(prefix) :]
         return location
@@ -244,7 +240,7 @@ class TreeStore:
         """Inverse of :meth:`_stored_location` (absolute paths and URIs of older runs too)."""
         if stored is None or "://" in stored or stored.startswith("/"):
             return stored
-        return f"{self._base()}/{stored}"
+        return f"{self.run.location}/{stored}"
 
     def has_tree(self) -> bool:
         return self.run.exists("nodes.parquet")

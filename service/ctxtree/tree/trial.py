@@ -3,20 +3,25 @@
 Every policy ctxtree compares is one trial: Algorithm 1's nodes and every baseline policy.
 A :class:`TrialPlan` says what the trial trains on, where it starts from, its budget (decided
 by :func:`node_budget`, the one place that knows the budget rules), its critic architecture
-and its early stop. :func:`train_node` builds the job's algorithm on the planned contexts,
-optionally starts from the parent's weights (``init: parent``; the context statistics stay
-the child's own), resumes from Tune's last checkpoint after an interruption, and reports
-every iteration with a checkpoint every few iterations and at the end.
+and its early stop. A trial gets its plan from a :class:`PlanSource`: the baselines' plans
+are fixed when their Tuner is made (:class:`FixedPlans`); a tree node's plan is read from the
+run's store when its trial starts (:class:`StoredPlans`), since the tree's one Tuner is made
+before its nodes exist. :func:`train_node` builds the job's algorithm on the planned
+contexts, optionally starts from the parent's weights (``init: parent``; the context
+statistics stay the child's own), resumes from Tune's last checkpoint after an interruption,
+and reports every iteration with a checkpoint every few iterations and at the end; each
+checkpoint holds the training curve so far (:func:`read_curve`).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import ray
 from ray import tune
@@ -29,8 +34,11 @@ from ctxtree.config.training import Architecture
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
 from ctxtree.training.policy import load_module
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
 
 CHECKPOINT_EVERY = 5
+CURVE_FILE = "curve.json"
+"""In every trial checkpoint: the rows reported so far, across restores."""
 # Fault injection for tests and drills: comma-separated node ids whose trials raise at start.
 FAULT_ENV = "CTXTREE_FAULT_NODES"
 # Buffers that describe the child's own data and must not come from the parent.
@@ -90,6 +98,61 @@ def plan_trial(
     )
 
 
+def node_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
+    """What the trial of an Algorithm 1 node trains on, and where it starts from."""
+    parent = state.nodes.get(node.parent_id) if node.parent_id else None
+    init = parent.checkpoint if (parent and job.tree.init == "parent") else None
+    return plan_trial(job, node_id=node.node_id, members=node.members, parent_checkpoint=init)
+
+
+class PlanSource(Protocol):
+    """Where a trial finds its plan by its node id."""
+
+    def plan(self, node_id: str) -> TrialPlan | None:
+        """The node's plan; None when there is nothing (left) to train for it."""
+        ...
+
+
+@dataclass(frozen=True)
+class FixedPlans:
+    """Plans known when the Tuner is made (the baselines)."""
+
+    plans: Mapping[str, TrialPlan]
+
+    def plan(self, node_id: str) -> TrialPlan | None:
+        return self.plans[node_id]
+
+
+@dataclass(frozen=True)
+class StoredPlans:
+    """A tree node's plan read from the run's store as its trial starts.
+
+    None for a node the store no longer holds as pending: a trial Tune resumed after a kill
+    although the driver had already recorded its node (Tune's experiment state lags the
+    store by up to one save), so that a recorded node is never trained again.
+    """
+
+    job: JobConfig
+    run_dir: str
+
+    def plan(self, node_id: str) -> TrialPlan | None:
+        state = TreeStore(self.run_dir).read_tree()
+        node = state.nodes.get(node_id)
+        if node is None or node.status != NodeStatus.PENDING:
+            return None
+        return node_plan(self.job, node, state)
+
+
+def read_curve(checkpoint: Checkpoint) -> list[dict[str, float]]:
+    """The training curve stored in a trial checkpoint (empty for one without it)."""
+    path = f"{checkpoint.path.rstrip('/')}/{CURVE_FILE}"
+    try:
+        with checkpoint.filesystem.open_input_stream(path) as src:
+            return json.loads(src.read().decode())
+    except FileNotFoundError:
+        return []
+
+
 def _init_from_parent(algo: Algorithm, parent_checkpoint: str) -> None:
     """Copy the parent's network weights into the learner, keep the child's statistics."""
     parent = load_module(parent_checkpoint).state_dict()
@@ -105,32 +168,36 @@ def _init_from_parent(algo: Algorithm, parent_checkpoint: str) -> None:
         runners.sync_weights(from_worker_or_learner_group=learners, inference_only=True)
 
 
-def _report(algo: Algorithm, metrics: dict[str, Any], *, final: bool) -> None:
+def _report(
+    algo: Algorithm, metrics: dict[str, Any], *, curve: list[dict[str, float]], final: bool
+) -> None:
+    """Report one iteration; every few, and at the end, with a checkpoint holding ``curve``."""
     metrics = {**metrics, "now": time.time(), "final": final}
     if final or int(metrics["iteration"]) % CHECKPOINT_EVERY == 0:
         with tempfile.TemporaryDirectory() as tmp:
             algo.save_to_path(tmp)
+            with open(os.path.join(tmp, CURVE_FILE), "w") as out:
+                json.dump(curve, out)
             tune.report(metrics, checkpoint=Checkpoint.from_directory(tmp))
     else:
         tune.report(metrics)
 
 
 def train_node(
-    config: dict[str, Any],
-    *,
-    job: JobConfig,
-    contexts: ContextSet,
-    plans: Mapping[str, TrialPlan],
+    config: dict[str, Any], *, job: JobConfig, contexts: ContextSet, plans: PlanSource
 ) -> None:
     """Tune function trainable for the node ``config["node_id"]``.
 
     Args:
         job: the validated job.
         contexts: the whole context set; the trial trains on its plan's subset.
-        plans: node id -> plan, for the nodes of this Tuner.
+        plans: where the node's plan comes from; a node without one returns at once
+            without reporting.
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    plan = plans[config["node_id"]]
+    plan = plans.plan(config["node_id"])
+    if plan is None:
+        return
     if plan.node_id in os.environ.get(FAULT_ENV, "").split(","):
         raise RuntimeError(f"fault injected into node {plan.node_id} ({FAULT_ENV})")
     extra = {
@@ -142,31 +209,32 @@ def train_node(
     algo = build_algorithm_config(
         job=job, contexts=contexts.subset(list(plan.context_ids)), architecture=plan.architecture
     ).build_algo()
+    curve: list[dict[str, float]] = []
     try:
         checkpoint = tune.get_checkpoint()
         if checkpoint is not None:
             algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
+            curve = read_curve(checkpoint)
         elif plan.parent_checkpoint:
             _init_from_parent(algo, plan.parent_checkpoint)
+        earlier = len(curve)
 
         def progress(row: dict[str, float], *, final: bool) -> None:
+            curve.append({**row, "iteration": float(earlier + row["iteration"])})
             if not final:
-                _report(algo, {**row, **extra}, final=False)
+                _report(algo, {**curve[-1], **extra}, curve=curve, final=False)
 
         result = train_policy(
             algo, env_steps=plan.env_steps, progress=progress, stop_return=plan.stop_return
         )
-        final = {**result.history[-1], "return_mean": result.return_mean, **extra}
-        _report(algo, final, final=True)
+        final = {**curve[-1], "return_mean": result.return_mean, **extra}
+        _report(algo, final, curve=curve, final=True)
     finally:
         algo.stop()
 
 
-def trial_trainable(*, job: JobConfig, contexts: ContextSet, plans: list[TrialPlan]):
+def trial_trainable(*, job: JobConfig, contexts: ContextSet, plans: PlanSource):
     """:func:`train_node` bound to one Tuner's job, contexts and plans, at 1 CPU per trial."""
     return tune.with_resources(
-        tune.with_parameters(
-            train_node, job=job, contexts=contexts, plans={p.node_id: p for p in plans}
-        ),
-        {"cpu": 1},
+        tune.with_parameters(train_node, job=job, contexts=contexts, plans=plans), {"cpu": 1}
     )
