@@ -126,16 +126,17 @@ class TreeGrower:
     def on_step(self, trials: list[Trial]) -> None:
         """Follow Tune's live trials; collect finished judgements and grow the tree."""
         self.live = {
-            t.config.get("node_id")
+            str(t.config["node_id"])
             for t in trials
-            if t.status not in (Trial.TERMINATED, Trial.ERROR)
+            if "node_id" in t.config and t.status not in (Trial.TERMINATED, Trial.ERROR)
         }
         self.advance()
 
     def on_trial_end(self, trial: Trial, *, failed: bool) -> None:
         """Record the node of an ended trial (if still pending), then grow the tree."""
-        node = self.state.nodes.get(trial.config.get("node_id"))
-        self.live.discard(trial.config.get("node_id"))
+        node_id = str(trial.config.get("node_id"))
+        node = self.state.nodes.get(node_id)
+        self.live.discard(node_id)
         if node is None or node.status != NodeStatus.PENDING:
             return  # a resumed trial of a node recorded before the kill (it trained nothing)
         error = _trial_error(trial) if failed else None

@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import pyarrow.fs as pafs
 import ray
 from ray import tune
 from ray.rllib.algorithms.algorithm import Algorithm
@@ -146,8 +147,9 @@ class StoredPlans:
 def read_curve(checkpoint: Checkpoint) -> list[dict[str, float]]:
     """The training curve stored in a trial checkpoint (empty for one without it)."""
     path = f"{checkpoint.path.rstrip('/')}/{CURVE_FILE}"
+    fs = checkpoint.filesystem or pafs.LocalFileSystem()
     try:
-        with checkpoint.filesystem.open_input_stream(path) as src:
+        with fs.open_input_stream(path) as src:
             return json.loads(src.read().decode())
     except FileNotFoundError:
         return []

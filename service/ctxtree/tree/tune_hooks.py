@@ -63,9 +63,11 @@ class NodeSearcher(Searcher):
     def set_search_properties(self, metric: str | None, mode: str | None, config: dict, **spec):
         return True
 
-    def suggest(self, trial_id: str) -> dict | str | None:
+    def suggest(self, trial_id: str) -> dict | None:
         node = _grower().next_node()
-        return node if node in (None, FINISHED) else {"node_id": node}
+        if node == FINISHED:
+            return FINISHED  # type: ignore[return-value]  # Tune's own sentinel, a str
+        return None if node is None else {"node_id": node}
 
     def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False):
         """The Callback records trials (it sees their checkpoints); nothing to learn here."""

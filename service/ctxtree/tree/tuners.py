@@ -68,9 +68,9 @@ def record_trial(
     """
     if error is None and (checkpoint is None or not metrics.get("final")):
         error = "the trial ended without its final report"
-    if error is not None:
-        node.status, node.error = NodeStatus.FAILED, error
-        log(f"node {node.node_id} failed: {error}")
+    if error is not None or checkpoint is None:
+        node.status, node.error = NodeStatus.FAILED, error or "no checkpoint"
+        log(f"node {node.node_id} failed: {node.error}")
         return
     node.status = NodeStatus.DONE
     node.checkpoint = location_of(checkpoint.path, checkpoint.filesystem)
@@ -145,5 +145,5 @@ def train_policies(
         else:
             error = None if result.error is None else repr(result.error)
             record_trial(
-                node, state, checkpoint=result.checkpoint, metrics=result.metrics, error=error
+                node, state, checkpoint=result.checkpoint, metrics=result.metrics or {}, error=error
             )
