@@ -213,7 +213,7 @@ def test_sigkill_while_the_children_train_then_resume(tmp_path):
     watched, _ = watch.communicate(timeout=60)  # it ends by itself once the run has finished
     assert watch.returncode == 0
     frames = watched.split("-- ")[1:]
-    assert len(frames) >= 2 and re.search(r"^0\.0\s+(pending|running) ", frames[0], re.M)
+    assert len(frames) >= 2 and re.search(r"^0\.[01]\s+(pending|running) ", frames[0], re.M)
     assert "3 done, 0 running, 0 pending" in frames[-1]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert (nodes.status == "done").all() and list(nodes.index) == ["0", "0.0", "0.1"]

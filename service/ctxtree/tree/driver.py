@@ -266,11 +266,13 @@ def _pending_trials() -> Iterator[None]:
 
 
 def _trial_error(trial: Trial) -> str:
-    """A failed trial's error, as its error file holds it."""
-    try:
-        return str(trial.get_error())
-    except Exception as exc:  # the error file is the only record; say that it is missing
-        return f"trial {trial.trial_id} failed ({type(exc).__name__} reading its error file)"
+    """A failed trial's error: Tune's error file, on the driver (it reaches the run's storage
+    only at Tune's next sync) or else in storage."""
+    local = trial.error_file
+    if local is not None and os.path.exists(local):
+        with open(local) as src:
+            return src.read()
+    return str(trial.get_error() or f"trial {trial.trial_id} failed (no error file)")
 
 
 def _record_decision(node: NodeRecord, decision: SplitDecision) -> None:
