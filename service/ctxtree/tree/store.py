@@ -245,12 +245,9 @@ class TreeStore:
     def has_tree(self) -> bool:
         return self.run.exists("nodes.parquet")
 
-    def read_tree(self) -> TreeState:
-        """The stored tree (empty when nothing is stored yet).
-
-        Side-table rows of nodes that ``nodes.parquet`` does not hold yet are left out
-        (a write interrupted before its last file, see :meth:`write_tree`).
-        """
+    def read_nodes(self) -> TreeState:
+        """The stored nodes with their members, without embeddings and curves (what a trial
+        needs to plan its node; empty when nothing is stored yet)."""
         if not self.has_tree():
             return TreeState()
         state = TreeState()
@@ -261,6 +258,17 @@ class TreeStore:
         for node_id, ids in _members_of(self.run.read_table("members.parquet")).items():
             if node_id in state.nodes:
                 state.nodes[node_id].members = ids
+        return state
+
+    def read_tree(self) -> TreeState:
+        """The stored tree (empty when nothing is stored yet).
+
+        Side-table rows of nodes that ``nodes.parquet`` does not hold yet are left out
+        (a write interrupted before its last file, see :meth:`write_tree`).
+        """
+        state = self.read_nodes()
+        if not state.nodes:
+            return state
         embeddings = _embeddings_from_table(self.run.read_table("embeddings.parquet"))
         state.embeddings = {k: v for k, v in embeddings.items() if k in state.nodes}
         history = self.run.read_table("history.parquet").to_pylist()

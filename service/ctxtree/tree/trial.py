@@ -137,7 +137,7 @@ class StoredPlans:
     run_dir: str
 
     def plan(self, node_id: str) -> TrialPlan | None:
-        state = TreeStore(self.run_dir).read_tree()
+        state = TreeStore(self.run_dir).read_nodes()
         node = state.nodes.get(node_id)
         if node is None or node.status != NodeStatus.PENDING:
             return None

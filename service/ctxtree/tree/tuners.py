@@ -66,10 +66,9 @@ def record_trial(
 
     A trial that ended without its final report (or a checkpoint) failed, whatever Tune says.
     """
-    if error is None and (checkpoint is None or not metrics.get("final")):
-        error = "the trial ended without its final report"
-    if error is not None or checkpoint is None:
-        node.status, node.error = NodeStatus.FAILED, error or "no checkpoint"
+    if error is not None or checkpoint is None or not metrics.get("final"):
+        node.status = NodeStatus.FAILED
+        node.error = error or "the trial ended without its final report"
         log(f"node {node.node_id} failed: {node.error}")
         return
     node.status = NodeStatus.DONE
