@@ -3,7 +3,8 @@
 #
 # 1. Pilots, one per env family: pi_base with both critics (base, base-f1), 5 seeds, at a long
 #    budget; scripts/converged_budget.py reads where their mean learning curve makes 90% of
-#    its gain (rounded up to 10k env steps) -> runs/results/budgets/<family>.
+#    its gain (rounded up to 10k env steps) -> docs/results/budgets/<family> (committed, so a
+#    fresh checkout does not rerun a pilot).
 # 2. The seven comparisons (every method, each baseline with the F0 and the F1 critic, both
 #    protocols, training and held-out contexts), 5 training seeds, at that budget per
 #    full-data policy, tree.budget proportional with a floor of a quarter budget per node,
@@ -11,7 +12,9 @@
 # 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
 #
 # Every run is resumable: rerunning the script skips finished pilots, cells and reports'
-# inputs, and continues an interrupted one where it stopped.
+# inputs, and continues an interrupted one where it stopped. A job whose docs/results/<job>/
+# RUN.md records exit status 0 is skipped when runs/results/<job> is absent (it finished on
+# another checkout: runs/ is not committed); FORCE=1 reruns it.
 # Usage: scripts/reproduce.sh [JOB ...]   (default: all; docs/results/<job>/ gets the report,
 # the exact command and the wall time; runs/results/ keeps the checkpoints)
 set -uo pipefail
@@ -19,7 +22,7 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 RAY_USAGE_STATS_ENABLED=0 PYTHONUNBUFFERED=1
 PY=.venv/bin/python
 SEEDS="[0,1,2,3,4]"
-mkdir -p runs/results/budgets
+mkdir -p runs/results docs/results/budgets
 
 declare -A FAMILY=(
   [dummy-pendulum]=pendulum [transformation-pendulum]=pendulum
@@ -83,8 +86,23 @@ run_and_report() {
   return $rc
 }
 
+# finished_elsewhere NAME: its report records success and this checkout has no run of it
+finished_elsewhere() {
+  [[ -z ${FORCE:-} && ! -d runs/results/$1 ]] &&
+    grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
+}
+
+# run_unless_finished NAME ARGS...: run_and_report, or say where the finished report is
+run_unless_finished() {
+  if finished_elsewhere "$1"; then
+    log "$1: finished on another checkout (docs/results/$1/RUN.md); skipped"
+    return 0
+  fi
+  run_and_report "$@"
+}
+
 budget_of() {  # budget_of FAMILY -> env steps per full-data policy (runs the pilot once)
-  local family=$1 file=runs/results/budgets/$1
+  local family=$1 file=docs/results/budgets/$1
   if [[ ! -s $file ]]; then
     local job=${PILOT_JOB[$family]}
     run_and_report "pilot-$family" "jobs/$job.yaml" \
@@ -103,9 +121,9 @@ for job in "${@:-${ORDER[@]}}"; do
   args=(--set "experiment.seeds=$SEEDS" --set "training.env_steps=$steps"
         --set tree.budget=proportional --set "tree.min_node_steps=$((steps / 4))")
   for kv in ${EXTRA[$job]:-}; do args+=(--set "$kv"); done
-  run_and_report "$job" "jobs/$job.yaml" "${args[@]}"
+  run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}"
   if [[ " ${NOPRUNE[*]} " == *" $job "* ]]; then
-    run_and_report "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
+    run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
   fi
 done
 $PY scripts/results_index.py docs/results
