@@ -21,6 +21,11 @@ from conftest import ROOT, tree_trials
 
 SCRIPT = ROOT / "deploy" / "local_cluster.sh"
 JOB = ROOT / "jobs" / "demo-toy.yaml"
+# Four times the job's budget: a child then trains for about 20 s, several times as long as a
+# trial process takes to start on the worker node. At the job's 8,000 steps a child ended in
+# about 4 s, and Tune (reuse_actors) gave the other child the ended child's process on the
+# head while the worker's was still starting, so both children ran on one node.
+STEPS = 32_000
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +71,8 @@ def _submit(env, run_dir: Path | str, *extra: str) -> subprocess.CompletedProces
         str(JOB),
         "--run-dir",
         str(run_dir),
+        "--set",
+        f"training.env_steps={STEPS}",
     )
 
 
@@ -77,6 +84,18 @@ def _wait_for_the_children(run_dir: Path, timeout: float = 600) -> None:
             return
         time.sleep(0.5)
     raise TimeoutError("the root's children never started")
+
+
+def _timeline(run_dir: Path) -> str:
+    """Each trial's node, pid, first and last report time: what a failed placement shows."""
+    lines = []
+    for node, trial in sorted(tree_trials(run_dir).items()):
+        result = trial / "result.json"
+        rows = [json.loads(r) for r in result.read_text().splitlines()] if result.exists() else []
+        if rows:
+            first, last = rows[0], rows[-1]
+            lines.append(f"{node}: pid {first['pid']} {first['timestamp']}-{last['timestamp']}")
+    return "\n".join(lines)
 
 
 def _job_id(out: str) -> str:
@@ -100,7 +119,7 @@ def test_submitted_job_builds_the_tree_on_both_nodes(cluster, tmp_path):
     assert "succeeded" in proc.stdout + proc.stderr
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert (nodes.status == "done").all() and len(nodes) == 3
-    assert nodes.loc["0.0", "ray_node_id"] != nodes.loc["0.1", "ray_node_id"]
+    assert nodes.loc["0.0", "ray_node_id"] != nodes.loc["0.1", "ray_node_id"], _timeline(run_dir)
 
 
 def test_a_submitted_job_keeps_its_run_and_tune_storage_in_the_bucket(cluster, s3):
