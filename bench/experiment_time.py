@@ -9,7 +9,7 @@ CPUs, and Algorithm 1's env steps <= 2x pi_base's.
     python bench/experiment_time.py [--steps N] [--set KEY=VALUE ...] [--repeats 1]
 
 ``--steps`` is the env steps per full-data policy: by default the converged budget that
-``scripts/reproduce.sh``'s Pendulum pilot found (``runs/results/budgets/pendulum``), else
+``scripts/reproduce.sh``'s Pendulum pilot found (``docs/results/budgets/pendulum``), else
 200k. The value is the median wall time over the repeats (min and all runs in details).
 Any ``--set`` is passed to ``ctxtree run`` after the defaults below.
 """
@@ -32,7 +32,7 @@ from common import write_result
 ROOT = Path(__file__).resolve().parents[1]
 JOB = ROOT / "jobs" / "dummy-pendulum.yaml"
 DEFAULTS = ["experiment.seeds=[0,1,2,3,4]", "tree.budget=proportional"]
-PILOT_BUDGET = ROOT / "runs" / "results" / "budgets" / "pendulum"
+PILOT_BUDGET = ROOT / "docs" / "results" / "budgets" / "pendulum"
 TARGET_MIN, TARGET_RATIO = 60.0, 2.0
 
 
