@@ -12,10 +12,13 @@
 # 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
 #
 # Every run is resumable: rerunning the script skips finished pilots, cells and reports'
-# inputs, and continues an interrupted one where it stopped. A job whose docs/results/<job>/
-# RUN.md records exit status 0 is skipped when runs/results/<job> is absent (it finished on
-# another checkout: runs/ is not committed); FORCE=1 reruns it.
-# Usage: scripts/reproduce.sh [JOB ...]   (default: all; docs/results/<job>/ gets the report,
+# inputs, and continues an interrupted one where it stopped. runs/ is not committed, so each
+# job's tables (finished cells, no checkpoints) go to docs/results/<job>/run/ after it ends and
+# with `scripts/reproduce.sh --save` at any time (before a session stops); a checkout without
+# runs/results/<job> starts from them (scripts/run_tables.py), training only unfinished cells.
+# A job whose RUN.md records exit status 0 and that has no tables saved is skipped (it finished
+# before tables were saved); FORCE=1 reruns it.
+# Usage: scripts/reproduce.sh [JOB ...] | --save   (default: all; docs/results/<job>/ gets the report,
 # the exact command and the wall time; runs/results/ keeps the checkpoints)
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -56,11 +59,26 @@ wall_summary() {  # wall_summary WALLS -> "SECONDS INVOCATIONS KILLED"
        END {print t + 0, n + 0, k + 0}' "$1"
 }
 
+save_tables() {  # save_tables NAME: the run's tables (finished cells) into docs/results/NAME/run
+  $PY scripts/run_tables.py save "runs/results/$1" "docs/results/$1/run" \
+    --walls "runs/results/$1.walls"
+}
+if [[ ${1:-} == --save ]]; then
+  for dir in runs/results/*/; do
+    name=$(basename "$dir")
+    if [[ -f $dir/job.json ]]; then save_tables "$name"; fi
+  done
+  exit 0
+fi
+
 # run_and_report NAME JOBFILE ARGS...: ctxtree run + report into docs/results/NAME
 run_and_report() {
   local name=$1 file=$2; shift 2
   local out=docs/results/$name walls=runs/results/$name.walls log=runs/results/$name.log
   log "$name: python -m ctxtree run $file --run-dir runs/results/$name $*"
+  if [[ ! -d runs/results/$name && -d $out/run ]]; then
+    $PY scripts/run_tables.py restore "$out/run" "runs/results/$name" --walls "$walls"
+  fi
   close_killed "$walls" "$log"
   local start; start=$(date +%s)
   echo "start $start" >> "$walls"
@@ -82,13 +100,14 @@ run_and_report() {
     echo
     echo "exit status $rc; wall time $((total / 60)) min $((total % 60)) s over $invocations invocation(s) ($killed killed and resumed, counted to their log's last line) on $(getconf _NPROCESSORS_ONLN) CPUs (machine shared with other work), $(date -u +%F)"
   } > "$out/RUN.md"
+  save_tables "$name"
   log "$name: exit $rc, $wall s"
   return $rc
 }
 
-# finished_elsewhere NAME: its report records success and this checkout has no run of it
+# finished_elsewhere NAME: its report records success and neither its run nor its tables are here
 finished_elsewhere() {
-  [[ -z ${FORCE:-} && ! -d runs/results/$1 ]] &&
+  [[ -z ${FORCE:-} && ! -d runs/results/$1 && ! -d docs/results/$1/run ]] &&
     grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
 }
 
