@@ -208,6 +208,34 @@ def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, 
     assert (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns == before
 
 
+def _run_tables(*args: str) -> subprocess.CompletedProcess:
+    script = Path(__file__).resolve().parents[1] / "scripts" / "run_tables.py"
+    return subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_saved_tables_resume_the_run_and_its_report_on_a_fresh_checkout(experiment, tmp_path):
+    """scripts/run_tables.py: what reproduce.sh commits so a job survives a lost ``runs/``."""
+    run_dir, _ = experiment
+    saved, fresh, walls = tmp_path / "saved", tmp_path / "fresh", tmp_path / "job.walls"
+    walls.write_text("start 100\n")  # an invocation still running when the tables are saved
+    assert _run_tables("save", str(run_dir), str(saved), "--walls", str(walls)).returncode == 0
+    assert not list(saved.rglob("tune")) and (saved / "cells" / CELL / "methods.parquet").exists()
+    assert (saved / "walls").read_text().splitlines()[-1].startswith("killed")
+    restored = _run_tables("restore", str(saved), str(fresh), "--walls", str(tmp_path / "w"))
+    assert restored.returncode == 0 and (tmp_path / "w").read_text().startswith("start 100")
+    again = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(fresh))
+    assert again.returncode == 0 and "done before, skipped" in again.stderr, again.stderr[-2000:]
+    assert _ctxtree("report", str(fresh), "--out", str(tmp_path / "report")).returncode == 0
+    expected = pd.read_csv(run_dir / "report" / "results_train.csv")
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "report" / "results_train.csv"), expected)
+    assert _run_tables("restore", str(saved), str(fresh)).returncode != 0  # never over a run
+    (fresh / "cells" / CELL / "methods.parquet").unlink()  # the cell is unfinished now
+    assert _run_tables("save", str(fresh), str(saved)).returncode == 0
+    assert not (saved / "cells").exists() and (saved / "job.json").exists()
+
+
 def test_report_of_a_plain_tree_run(experiment, tmp_path):
     run_dir, _ = experiment
     proc = _ctxtree("report", str(run_dir / "cells" / CELL / "algo1"), "--out", str(tmp_path))
