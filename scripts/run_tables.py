@@ -4,10 +4,10 @@ experiment resume on another checkout (runs/ is not committed; the tables are sm
     python scripts/run_tables.py save RUN_DIR DEST [--walls FILE]
     python scripts/run_tables.py restore DEST RUN_DIR [--walls FILE]
 
-``save`` copies the run's top-level files and every *finished* cell (one with its
-``methods.parquet``) without the Tune experiments (``tune/``: checkpoints and trial logs),
-replacing DEST. A cell that is still training is left out, so a resumed run trains it again
-from the start rather than from checkpoints that are not there. ``--walls`` copies
+``save`` copies the run's top-level files and every *finished* cell (one with all of
+its tables, as the runner decides) without the Tune experiments (``tune/``: checkpoints
+and trial logs), replacing DEST. A cell that is still training is left out, so a resumed
+run trains it again from the start, not from checkpoints that are not there. ``--walls`` copies
 ``reproduce.sh``'s wall-time record along; an invocation still running is closed at the time
 of the save (the work after it is not kept). ``restore`` copies DEST back to RUN_DIR, which
 must not exist. The report (``ctxtree report``) needs only the tables.
@@ -21,12 +21,13 @@ import sys
 import time
 from pathlib import Path
 
-CELL_DONE = "methods.parquet"
+from ctxtree.run_dir import CELL_TABLES
+
 WALLS = "walls"
 
 
 def _is_finished_cell(path: Path) -> bool:
-    return path.is_dir() and (path / CELL_DONE).exists()
+    return path.is_dir() and all((path / table).exists() for table in CELL_TABLES)
 
 
 def save(run_dir: Path, dest: Path, walls: Path | None) -> int:
