@@ -10,7 +10,8 @@ from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
 from ctxtree.config import ConfigError
 from ctxtree.envs import env_config, make_env
-from ctxtree.envs.contexts import sample_contexts
+from ctxtree.envs.contexts import ContextSet, sample_contexts
+from ctxtree.experiments.curves import majority_group, node_label
 from ctxtree.experiments.html_page import markdown_html, page
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.experiments.protocols import paper_episodes
@@ -18,6 +19,7 @@ from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, me
 from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import cluster_quality
 from ctxtree.training.rollout import Episode, run_episodes
+from ctxtree.tree.store import NodeRecord, NodeStatus
 from ctxtree.tree.trial import node_budget
 
 from conftest import ALL_METHODS, JOBS, job_dict
@@ -163,6 +165,21 @@ def test_method_names_carry_the_critic_and_sort_as_tables_list_them():
     ]
     with pytest.raises(ValueError, match="not a method name"):
         MethodName.parse("base-f2")
+
+
+def test_nodes_are_named_by_what_they_hold_root_size_and_majority_group():
+    contexts = ContextSet(
+        ids=np.arange(4),
+        feature_names=("g",),
+        observed=np.zeros((4, 1), dtype=np.float32),
+        params={},
+        groups=np.array(["low_g", "low_g", "low_g", "high_g"]),
+    )
+    root = NodeRecord("0", None, 0, "ppo", n_contexts=4, members=[0, 1, 2, 3])
+    child = NodeRecord("0.1", "0", 1, "ppo", NodeStatus.PRUNED, n_contexts=3, members=[1, 2, 3])
+    assert node_label(root, contexts) == "root: 4 ctx, 75% low_g"
+    assert node_label(child, contexts) == "0.1: 3 ctx, 67% low_g (pruned)"
+    assert majority_group(child, ContextSet(**{**vars(contexts), "groups": None})) is None
 
 
 def test_report_bodies_become_html_tables_lists_and_paragraphs():

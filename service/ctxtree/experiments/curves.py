@@ -23,14 +23,22 @@ GRID = 50
 """Points of the common env-step grid a method's curves are interpolated on."""
 
 
+def majority_group(node: NodeRecord, contexts: ContextSet) -> str | None:
+    """The node's most common true group with its share ("100% low_g"); None without groups."""
+    if contexts.groups is None or not node.members:
+        return None
+    group_of = dict(zip(contexts.ids.tolist(), contexts.groups.tolist(), strict=True))
+    top, count = Counter(group_of[c] for c in node.members).most_common(1)[0]
+    return f"{count / len(node.members):.0%} {top}"
+
+
 def node_label(node: NodeRecord, contexts: ContextSet, *, name: str | None = None) -> str:
     """A legend entry: what the node is (root / cluster size / majority true group)."""
     what = name or ("root" if node.parent_id is None and node.node_id == "0" else node.node_id)
     text = f"{what}: {node.n_contexts} ctx"
-    if contexts.groups is not None and node.members:
-        group_of = dict(zip(contexts.ids.tolist(), contexts.groups.tolist(), strict=True))
-        top, count = Counter(group_of[c] for c in node.members).most_common(1)[0]
-        text += f", {count / len(node.members):.0%} {top}"
+    group = majority_group(node, contexts)
+    if group is not None:
+        text += f", {group}"
     if node.status == NodeStatus.PRUNED:
         text += " (pruned)"
     return text

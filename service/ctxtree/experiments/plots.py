@@ -14,7 +14,7 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.experiments.curves import clean_history
+from ctxtree.experiments.curves import clean_history, majority_group
 from ctxtree.experiments.methods import MethodName
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
 
@@ -168,9 +168,15 @@ def _layout(state: TreeState) -> dict[str, tuple[float, float]]:
     return pos
 
 
-def _box_text(node: NodeRecord) -> str:
+def _box_text(node: NodeRecord, contexts: ContextSet | None) -> str:
+    """A node's box: id (root), contexts, majority true group, return, split and prune test."""
     ret = "-" if node.final_return is None else f"{node.final_return:.1f}"
-    text = f"node {node.node_id}\n{node.n_contexts} contexts\nreturn {ret}"
+    what = "root" if node.parent_id is None else f"node {node.node_id}"
+    text = f"{what}\n{node.n_contexts} contexts"
+    group = None if contexts is None else majority_group(node, contexts)
+    if group is not None:
+        text += f"\n{group}"
+    text += f"\nreturn {ret}"
     if node.split:
         text += f"\nsplit K={node.k}"
     if node.vs_parent is not None:
@@ -180,9 +186,9 @@ def _box_text(node: NodeRecord) -> str:
     return text
 
 
-def tree_drawing(state: TreeState, path: Path) -> Path:
-    """Boxes for nodes (id, contexts, final return, split, test against the parent), lines
-    for edges; pruned nodes grey with dashed edges."""
+def tree_drawing(state: TreeState, path: Path, *, contexts: ContextSet | None = None) -> Path:
+    """Boxes for nodes (id, contexts, majority true group where ``contexts`` has groups, final
+    return, split, test against the parent), lines for edges; pruned nodes grey, dashed."""
     pos = _layout(state)
     width = max(4.0, 2.4 * len({x for x, _ in pos.values()}))
     depth = max(n.depth for n in state.nodes.values())
@@ -193,7 +199,7 @@ def tree_drawing(state: TreeState, path: Path) -> Path:
             dashed = node.status == NodeStatus.PRUNED
             ax.plot([x0, x1], [y0, y1], "--" if dashed else "-", color="0.5", lw=1, zorder=1)
     for node in state.nodes.values():
-        text = _box_text(node)
+        text = _box_text(node, contexts)
         colour = {NodeStatus.DONE: "#dbeafe", NodeStatus.FAILED: "#fecaca"}.get(
             node.status, "#f3f4f6"
         )

@@ -311,7 +311,9 @@ def _cell_sections(
     body = ""
     if algo1.has_tree():
         state = algo1.read_tree()
-        images.append(plots.tree_drawing(state, report / f"tree_{cell}.png").name)
+        images.append(
+            plots.tree_drawing(state, report / f"tree_{cell}.png", contexts=contexts).name
+        )
         body = prune_summary(state)
     return [Section(f"cell {cell}: clusters, training curves, tree", body, images)]
 
@@ -362,7 +364,7 @@ def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Sectio
         labels=tree_labels(state, contexts),
     )
     images = [
-        plots.tree_drawing(state, report / "tree.png").name,
+        plots.tree_drawing(state, report / "tree.png", contexts=contexts).name,
         curves.name,
         plots.context_scatter(contexts, {f"{title} leaves": keys}, report / "scatter.png").name,
     ]
