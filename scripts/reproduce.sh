@@ -18,8 +18,10 @@
 # runs/results/<job> starts from them (scripts/run_tables.py), training only unfinished cells.
 # A job whose RUN.md records exit status 0 and that has no tables saved is skipped (it finished
 # before tables were saved); FORCE=1 reruns it.
-# Usage: scripts/reproduce.sh [JOB ...] | --save   (default: all; docs/results/<job>/ gets the report,
-# the exact command and the wall time; runs/results/ keeps the checkpoints)
+# `scripts/reproduce.sh --reports` rebuilds every saved job's report from its tables (after a
+# change to the report; RUN.md is kept).
+# Usage: scripts/reproduce.sh [JOB ...] | --save | --reports   (default: all; docs/results/<job>/
+# gets the report, the exact command and the wall time; runs/results/ keeps the checkpoints)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 RAY_USAGE_STATS_ENABLED=0 PYTHONUNBUFFERED=1
@@ -40,7 +42,9 @@ declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [as
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
 ORDER=(dummy-pendulum dummy-cartpole dummy-acrobot transformation-pendulum
        transformation-cartpole transformation-acrobot contextual-asset-allocation)
-NOPRUNE=(dummy-pendulum dummy-acrobot)
+# Prune off where the prune rule undid splits (off = on where it kept every split it judged:
+# Transformation-Pendulum, 5/5 seeds).
+NOPRUNE=(dummy-pendulum dummy-acrobot dummy-cartpole transformation-acrobot transformation-cartpole)
 
 log() { echo "== $(date -u +%H:%M:%S) $*"; }
 
@@ -67,6 +71,18 @@ if [[ ${1:-} == --save ]]; then
   for dir in runs/results/*/; do
     name=$(basename "$dir")
     if [[ -f $dir/job.json ]]; then save_tables "$name"; fi
+  done
+  exit 0
+fi
+if [[ ${1:-} == --reports ]]; then  # every saved job's report again from its tables, no training
+  for dir in docs/results/*/run/; do
+    out=${dir%/run/}
+    grep -q "^exit status 0" "$out/RUN.md" 2>/dev/null || continue  # unfinished: no report yet
+    tmp=$(mktemp -d)
+    $PY scripts/run_tables.py restore "$dir" "$tmp/run" --walls "$tmp/walls" > /dev/null &&
+      $PY -m ctxtree report "$tmp/run" --out "$out" > /dev/null &&
+      log "$(basename "$out"): report rebuilt from its tables"
+    rm -rf "$tmp"
   done
   exit 0
 fi
