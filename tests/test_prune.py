@@ -11,8 +11,8 @@ from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
-from ctxtree.tree.prune import beats_parent
-from ctxtree.tree.store import NodeStatus, TreeStore
+from ctxtree.tree.prune import beats_parent, net_gain, split_pays
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
 from ctxtree.tree.view import render_tree
 
 from conftest import JOBS
@@ -25,6 +25,32 @@ def test_a_child_beats_its_parent_only_when_better_and_significant():
     assert beats_parent(cmp(0.5, 0.01), 0.05)
     assert not beats_parent(cmp(0.5, 0.2), 0.05)
     assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
+
+
+def test_a_split_pays_only_when_a_child_beats_the_parent_and_the_children_gain_in_total():
+    """Cases seen in the converged rerun (child - parent, contexts, p)."""
+
+    def split(*children: tuple[float, int, float]) -> bool:
+        kids = [
+            NodeRecord(f"0.{i}", "0", 1, "a2c", n_contexts=n, vs_parent=d)
+            for i, (d, n, _) in enumerate(children)
+        ]
+        results = {
+            k.node_id: PairedComparison(d, p, d - 1, d + 1)
+            for k, (d, _, p) in zip(kids, children, strict=True)
+        }
+        return split_pays(kids, results, 0.05)
+
+    assert split((77.3, 100, 1e-33), (155.0, 100, 1e-13))  # both better
+    assert split((-104.8, 100, 1e-4), (138.7, 100, 1e-4))  # one worse, a net gain: kept
+    assert not split((1.31, 50, 0.001), (-0.01, 100, 0.3), (-363.9, 50, 1e-4))  # net -90.7
+    assert not split((7.58, 100, 0.02), (-51.0, 100, 0.10))  # net -21.7
+    assert not split((5.0, 100, 0.2), (3.0, 100, 0.3))  # a gain, but no child significant
+    kids = [
+        NodeRecord("0.0", "0", 1, "ppo", n_contexts=50, vs_parent=4.0),
+        NodeRecord("0.1", "0", 1, "ppo", n_contexts=150, vs_parent=-1.0),
+    ]
+    assert net_gain(kids) == (50 * 4.0 - 150 * 1.0) / 200
 
 
 def _toy(**tree) -> JobConfig:

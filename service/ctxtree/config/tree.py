@@ -60,8 +60,9 @@ class TreeConfig(StrictSection):
     prune: bool = True
     """A split must pay: once a node's children are trained, each is compared with the
     node's own policy on the child's contexts (paired episodes); when no child is better
-    with p < ``prune_alpha``, the split is undone (children kept as ``pruned``, the node is
-    a leaf again and the composite routes to it)."""
+    with p < ``prune_alpha``, or the children lose in total (their differences weighted by
+    contexts), the split is undone (children kept as ``pruned``, the node is a leaf again
+    and the composite routes to it)."""
     prune_episodes: int = Field(default=100, ge=10, le=MAX_BATCH)
     """Paired episodes per child in that comparison (stratified by true group)."""
     prune_alpha: float = Field(default=0.05, gt=0, lt=1)

@@ -30,6 +30,7 @@ from ctxtree.experiments.curves import flattening_budget, method_curves, tree_la
 from ctxtree.experiments.html_page import page
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.run_dir import JOB_FILE, resolve
+from ctxtree.tree.prune import net_gain
 from ctxtree.tree.store import NodeStatus, TreeState, TreeStore
 
 
@@ -339,6 +340,12 @@ def prune_summary(state: TreeState) -> str:
     pruned = state.pruned()
     text = "Splits judged against their parent (paired episodes on the child's contexts):\n\n"
     text += md_table(pd.DataFrame(rows))
+    nets = [
+        f"{parent}: {net_gain([n for n in judged if n.parent_id == parent]):+,.3g}"
+        for parent in sorted({n.parent_id for n in judged if n.parent_id})
+    ]
+    text += "\n\nNet gain of each judged split (children's differences weighted by contexts): "
+    text += "; ".join(nets) + "."
     if pruned:
         parents = sorted({n.parent_id for n in pruned if n.parent_id})
         text += (

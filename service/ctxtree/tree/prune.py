@@ -1,13 +1,17 @@
 """A split must pay (``tree.prune``): once a node's children are trained, each child's
-policy is compared with its parent's on the child's own contexts, and a split in which no
-child is better is undone.
+policy is compared with its parent's on the child's own contexts, and a split that does not
+pay is undone.
 
 The comparison is the paired protocol's: a seeded episode set on the child's contexts
 (stratified by true group when declared), played by both policies with the same context and
 initial-state seed, tested with a two-sided paired t-test. A child *beats* its parent when
-its mean return is higher with p < ``tree.prune_alpha``. When none does, the children are kept
-in the store with status ``pruned`` and their numbers, and the parent is a leaf again (the
-composite routes its contexts to it; its children are never expanded). Which splits are
+its mean return is higher with p < ``tree.prune_alpha``. A split *pays* when some child beats
+the parent and the children together do better than the parent on the parent's contexts (the
+children's differences weighted by their contexts, the split's net gain, above 0): one child
+a little better and a sibling much worse is a loss for the composite, and is undone too.
+When a split does not pay, the children are kept in the store with status ``pruned`` and
+their numbers, and the parent is a leaf again (the composite routes its contexts to it; its
+children are never expanded). Which splits are
 ready to be judged is :mod:`ctxtree.tree.schedule`'s answer; the comparisons run as Ray
 tasks while the tree's other trials go on.
 """
@@ -61,6 +65,19 @@ def beats_parent(result: PairedComparison, alpha: float) -> bool:
     return result.mean_difference > 0 and result.p_value < alpha
 
 
+def net_gain(kids: list[NodeRecord]) -> float:
+    """The split's gain on its parent's contexts: each child's recorded difference from the
+    parent (``vs_parent``), weighted by the child's share of the contexts."""
+    total = sum(k.n_contexts for k in kids)
+    return sum(k.n_contexts * (k.vs_parent or 0.0) for k in kids) / total
+
+
+def split_pays(kids: list[NodeRecord], results: dict[str, PairedComparison], alpha: float) -> bool:
+    """A split is kept: some child beats its parent and the net gain (of the recorded
+    differences) is above 0."""
+    return any(beats_parent(results[k.node_id], alpha) for k in kids) and net_gain(kids) > 0
+
+
 @dataclass(frozen=True)
 class Judgement:
     """The comparisons of one split's children with their parent, running as Ray tasks."""
@@ -93,7 +110,7 @@ def start_judgement(
 
 
 def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> bool:
-    """Record each child's comparison; undo the split when no child beat its parent.
+    """Record each child's comparison; undo the split when it does not pay.
 
     Returns:
         Whether the split was undone.
@@ -106,9 +123,9 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     kids = state.children(parent.node_id)
     for kid in kids:
         _record(kid, results[kid.node_id])
-    if any(beats_parent(results[k.node_id], job.tree.prune_alpha) for k in kids):
+    if split_pays(kids, results, job.tree.prune_alpha):
         return False
-    _undo(parent, kids, alpha=job.tree.prune_alpha)
+    _undo(parent, kids, reason=_why_undone(kids, results, job.tree.prune_alpha))
     return True
 
 
@@ -137,13 +154,22 @@ def _record(child: NodeRecord, result: PairedComparison) -> None:
     child.vs_parent_p = result.p_value
 
 
-def _undo(parent: NodeRecord, kids: list[NodeRecord], *, alpha: float) -> None:
-    """The parent is a leaf again; its children stay in the store as pruned."""
-    best = max(kids, key=lambda k: k.vs_parent or float("-inf"))
-    parent.split = False
-    parent.split_reason = (
-        f"split undone, no child beat this node with p < {alpha} (best {best.node_id}: "
-        f"{best.vs_parent:+.3g}, p {best.vs_parent_p:.3g}); was: {parent.split_reason}"
+def _why_undone(kids: list[NodeRecord], results: dict[str, PairedComparison], alpha: float) -> str:
+    """Why a split does not pay, in the words of the tree store's ``split_reason``."""
+    if any(beats_parent(results[k.node_id], alpha) for k in kids):
+        net = net_gain(kids)
+        return f"the children together lose on this node's contexts (net {net:+.3g})"
+    best = max(kids, key=lambda k: results[k.node_id].mean_difference)
+    top = results[best.node_id]
+    return (
+        f"no child beat this node with p < {alpha} (best {best.node_id}: "
+        f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
     )
+
+
+def _undo(parent: NodeRecord, kids: list[NodeRecord], *, reason: str) -> None:
+    """The parent is a leaf again; its children stay in the store as pruned."""
+    parent.split = False
+    parent.split_reason = f"split undone, {reason}; was: {parent.split_reason}"
     for kid in kids:
         kid.status = NodeStatus.PRUNED
