@@ -44,7 +44,8 @@ ORDER=(dummy-pendulum dummy-cartpole dummy-acrobot transformation-pendulum
        transformation-cartpole transformation-acrobot contextual-asset-allocation)
 # Prune off where the prune rule undid splits (off = on where it kept every split it judged:
 # Transformation-Pendulum, 5/5 seeds).
-NOPRUNE=(dummy-pendulum dummy-acrobot dummy-cartpole transformation-acrobot transformation-cartpole)
+NOPRUNE=(dummy-pendulum dummy-acrobot dummy-cartpole transformation-acrobot transformation-cartpole
+         contextual-asset-allocation)
 
 log() { echo "== $(date -u +%H:%M:%S) $*"; }
 
