@@ -4,15 +4,25 @@ undone, useful ones kept, and a context set without structure leaves the root a 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import yaml
+from scipy import stats
 
 from ctxtree.config import JobConfig
+from ctxtree.config.tree import TreeConfig
 from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
-from ctxtree.tree.prune import beats_parent, net_gain, split_pays
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
+from ctxtree.tree.prune import (
+    ChildResult,
+    SplitVerdict,
+    apply_verdict,
+    beats_parent,
+    judge_split,
+    net_gain,
+)
+from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
 from ctxtree.tree.view import render_tree
 
 from conftest import JOBS
@@ -27,30 +37,99 @@ def test_a_child_beats_its_parent_only_when_better_and_significant():
     assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
 
 
+def _verdict(*children: tuple[float, int, float], **tree):
+    """The verdict on a split whose children are (child - alternative, contexts, p); each
+    child's episodes are 100 differences of that mean and a spread that matches p."""
+    kids = [
+        NodeRecord(f"0.{i}", "0", 1, "a2c", n_contexts=n, vs_parent=d)
+        for i, (d, n, _) in enumerate(children)
+    ]
+    results = {}
+    for k, (d, _, p) in zip(kids, children, strict=True):
+        z = max(stats.norm.isf(p / 2), 1e-3)  # |mean| / se of 100 episodes
+        noise = np.random.default_rng(0).standard_normal(100)
+        noise = (noise - noise.mean()) / noise.std(ddof=1)
+        diffs = d + noise * abs(d) / z * 10  # se = sd / 10
+        results[k.node_id] = ChildResult(PairedComparison(d, p, d - 1, d + 1), diffs)
+    config = TreeConfig(**tree)
+    return judge_split(kids, results, config)
+
+
 def test_a_split_pays_only_when_a_child_beats_the_parent_and_the_children_gain_in_total():
-    """Cases seen in the converged rerun (child - parent, contexts, p)."""
-
-    def split(*children: tuple[float, int, float]) -> bool:
-        kids = [
-            NodeRecord(f"0.{i}", "0", 1, "a2c", n_contexts=n, vs_parent=d)
-            for i, (d, n, _) in enumerate(children)
-        ]
-        results = {
-            k.node_id: PairedComparison(d, p, d - 1, d + 1)
-            for k, (d, _, p) in zip(kids, children, strict=True)
-        }
-        return split_pays(kids, results, 0.05)
-
-    assert split((77.3, 100, 1e-33), (155.0, 100, 1e-13))  # both better
-    assert split((-104.8, 100, 1e-4), (138.7, 100, 1e-4))  # one worse, a net gain: kept
-    assert not split((1.31, 50, 0.001), (-0.01, 100, 0.3), (-363.9, 50, 1e-4))  # net -90.7
-    assert not split((7.58, 100, 0.02), (-51.0, 100, 0.10))  # net -21.7
-    assert not split((5.0, 100, 0.2), (3.0, 100, 0.3))  # a gain, but no child significant
+    """Cases seen in the converged rerun (child - parent, contexts, p), the earlier rule."""
+    assert _verdict((77.3, 100, 1e-33), (155.0, 100, 1e-13)).kept == ("0.0", "0.1")
+    assert _verdict((-104.8, 100, 1e-4), (138.7, 100, 1e-4)).kept == ("0.0", "0.1")
+    assert not _verdict((1.31, 50, 0.001), (-0.01, 100, 0.3), (-363.9, 50, 1e-4)).pays
+    assert not _verdict((7.58, 100, 0.02), (-51.0, 100, 0.10)).pays  # net -21.7
+    assert not _verdict((5.0, 100, 0.2), (3.0, 100, 0.3)).pays  # no child significant
     kids = [
         NodeRecord("0.0", "0", 1, "ppo", n_contexts=50, vs_parent=4.0),
         NodeRecord("0.1", "0", 1, "ppo", n_contexts=150, vs_parent=-1.0),
     ]
     assert net_gain(kids) == (50 * 4.0 - 150 * 1.0) / 200
+
+
+def test_partial_undo_keeps_the_children_that_pay_and_gives_back_the_others():
+    """Dummy-Pendulum seed 3 (-104.8 and +138.7, both p < 1e-4): kept whole by the earlier
+    rule; partial undo keeps only the child that is better."""
+    verdict = _verdict((-104.8, 100, 1e-4), (138.7, 100, 1e-4), undo="partial")
+    assert verdict.kept == ("0.1",) and verdict.undone == ("0.0",)
+    assert verdict.net_gain.mean_difference == pytest.approx(138.7 / 2)  # 0.0 counts 0
+    assert verdict.net_gain.ci_low > 0
+    # Dummy-Pendulum seed 0 (+7.58 p 0.02, -51.0 p 0.10, net -21.7): only 0.0 stays
+    assert _verdict((7.58, 100, 0.02), (-51.0, 100, 0.10), undo="partial").kept == ("0.0",)
+
+
+def test_the_net_gain_interval_refuses_a_gain_within_noise():
+    """A point gain (+2.5 net) whose interval includes 0 pays by its point estimate only."""
+    children = ((9.0, 100, 0.04), (-4.0, 100, 0.5))
+    assert _verdict(*children).pays
+    verdict = _verdict(*children, net_gain_test="interval")
+    assert not verdict.pays and verdict.net_gain.ci_low < 0 < verdict.net_gain.mean_difference
+    assert "do not gain" in verdict.reason
+
+
+def test_a_verdict_sends_undone_contexts_to_the_continuation_with_the_unspent_budget():
+    """Partial undo: the losing child acts with the continuation, which now serves (and
+    trains on) its contexts only, with that child's unspent budget; the kept child trains
+    the rest of its budget. A whole undo gives the continuation every child's."""
+    job = _toy(judge_against="continued", judge_at=0.25, undo="partial")  # budget 8000
+
+    def state():
+        root = NodeRecord("0", None, 0, "ppo", status=NodeStatus.DONE, n_contexts=40)
+        root.members, root.split, root.env_steps = list(range(40)), True, 8000
+        kids = [
+            NodeRecord(f"0.{j}", "0", 1, "ppo", status=NodeStatus.DONE, n_contexts=20)
+            for j in range(2)
+        ]
+        for j, kid in enumerate(kids):
+            kid.members, kid.env_steps = list(range(20 * j, 20 * j + 20)), 2000
+        cont = NodeRecord("0.c", "0", 1, "ppo", status=NodeStatus.DONE, n_contexts=40)
+        cont.role, cont.members, cont.env_steps, cont.split = (
+            NodeRole.CONTINUATION,
+            root.members,
+            4000,
+            False,
+        )
+        return TreeState(nodes={n.node_id: n for n in (root, *kids, cont)})
+
+    gain = PairedComparison(50.0, 1e-4, 20.0, 80.0)
+    partial = state()
+    verdict = SplitVerdict(kept=("0.1",), undone=("0.0",), net_gain=gain, reason="r")
+    apply_verdict(job, partial, partial.nodes["0"], verdict)
+    kid0, kid1, cont = (partial.nodes[i] for i in ("0.0", "0.1", "0.c"))
+    assert kid0.acts_with == "0.c" and kid0.split is False and kid0.status == NodeStatus.DONE
+    assert kid1.status == NodeStatus.PENDING and kid1.target_steps is None  # the rest
+    assert cont.members == list(range(20)) and cont.status == NodeStatus.PENDING
+    assert cont.target_steps == 6000  # 8000 - 2000 unspent by 0.0 (>= its 4000 so far)
+    assert [n.node_id for n in partial.leaves()] == ["0.0", "0.1"]
+    whole = state()
+    undone = SplitVerdict(kept=(), undone=("0.0", "0.1"), net_gain=gain, reason="r")
+    apply_verdict(job, whole, whole.nodes["0"], undone)
+    assert whole.nodes["0"].acts_with == "0.c" and whole.nodes["0"].split is False
+    assert whole.nodes["0.c"].members == list(range(40))
+    assert whole.nodes["0.c"].target_steps == 12000  # 2 x 6000 unspent
+    assert [n.node_id for n in whole.leaves()] == ["0"]
 
 
 def _toy(**tree) -> JobConfig:
@@ -138,3 +217,37 @@ def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
     assert state.nodes["0"].split is False
     routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
     assert np.all(routes == "0")
+
+
+def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_the_rest(
+    ray_local, tmp_path
+):
+    """The toy (no split can pay), children judged after a quarter of their budget against
+    the parent continued for their env steps: the split is proposed, then undone; the
+    children stop at a quarter, and the continuation trains what they did not spend, so the
+    tree costs what the paper's (full-budget children) would, and the root's contexts are
+    served by the continued parent."""
+    job = _toy(judge_against="continued", judge_at=0.25, undo="partial", init="parent")
+    run_dir = str(tmp_path / "early")
+    outcome = run_job(job, run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root, cont = state.nodes["0"], state.nodes["0.c"]
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    assert root.k == 2 and len(kids) == 2  # a split was proposed
+    assert root.split is False and root.split_reason.startswith("split undone")
+    assert root.acts_with == "0.c" and root.net_gain is not None
+    budget = 8000
+    for kid in kids:
+        assert kid.status == NodeStatus.PRUNED
+        assert kid.judged_steps == kid.env_steps and kid.env_steps < budget / 2
+    spent = sum(k.env_steps for k in kids)
+    assert cont.role == NodeRole.CONTINUATION and cont.status == NodeStatus.DONE
+    assert cont.members == root.members
+    assert cont.env_steps >= 2 * budget - spent  # the children's unspent steps
+    assert cont.env_steps < 2 * budget  # ... and no more than a step of training over
+    assert outcome.env_steps == root.env_steps + spent + cont.env_steps
+    composite = CompositePolicy.load(run_dir)
+    contexts = TreeStore(run_dir).read_contexts()
+    assert set(composite.router.route_set(contexts).tolist()) == {"0"}
+    assert composite.acting["0"] == cont.checkpoint
+    assert "continuation of 0" in render_tree(run_dir)

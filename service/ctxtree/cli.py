@@ -31,11 +31,18 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     # RLlib's own check of the resolved config comes after the schema: a refusal above
     # does not pay for importing Ray, RLlib and torch (seconds)
     from ctxtree.envs.contexts import sample_contexts
+    from ctxtree.envs.effects import check_effects
     from ctxtree.summary import job_summary
     from ctxtree.training.algorithm import check_algorithm_config
 
-    check_algorithm_config(job, sample_contexts(job.contexts))
+    contexts = sample_contexts(job.contexts)
+    effects = check_effects(job, contexts)
+    check_algorithm_config(job, contexts)
     print(job_summary(job))
+    print("effects    (each driven parameter, low vs high, same seeds and actions)")
+    for effect in effects:
+        accepted = effect.param in job.contexts.accept_no_effect
+        print(f"  {effect.line()}{' (accepted: contexts.accept_no_effect)' if accepted else ''}")
     return EXIT_OK
 
 

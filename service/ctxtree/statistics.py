@@ -122,3 +122,34 @@ def cluster_quality(labels: np.ndarray, groups: np.ndarray) -> ClusterQuality:
         nmi=float(normalized_mutual_info_score(groups, labels)),
         pearson=pearson,
     )
+
+
+def weighted_net_gain(
+    differences: Sequence[ArrayLike],
+    weights: Sequence[float],
+    *,
+    seed: int = 0,
+    resamples: int = 10_000,
+) -> PairedComparison:
+    """The size-weighted sum of per-stratum mean differences, with a stratified paired
+    bootstrap 95% interval (each stratum's episodes resampled within it) and the normal
+    p-value of ``sum w_k mean_k`` from the strata's independent standard errors.
+
+    Args:
+        differences: per stratum (a split's child), its per-episode differences.
+        weights: per stratum, its weight (a child's share of its parent's contexts).
+    """
+    if not differences:
+        return PairedComparison(0.0, 1.0, 0.0, 0.0)
+    rng = np.random.default_rng(seed)
+    mean = 0.0
+    var = 0.0
+    boot = np.zeros(resamples)
+    for d, w in zip(differences, weights, strict=True):
+        x = np.asarray(d, dtype=np.float64)
+        mean += w * float(x.mean())
+        var += w**2 * (float(x.var(ddof=1)) / len(x) if len(x) > 1 else 0.0)
+        boot += w * x[rng.integers(0, len(x), size=(resamples, len(x)))].mean(axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    p = float(2 * stats.norm.sf(abs(mean) / np.sqrt(var))) if var > 0 else float(mean == 0)
+    return PairedComparison(float(mean), p, float(low), float(high))

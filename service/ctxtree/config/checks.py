@@ -24,6 +24,23 @@ def check_tree(job: JobConfig) -> None:
             size,
             f"no split of n = {n} contexts into {parts} clusters can meet it",
         )
+    check_judgement(job)
+
+
+def check_judgement(job: JobConfig) -> None:
+    """The settings of a split's judgement need ``tree.prune`` (they say how it judges)."""
+    tree = job.tree
+    if tree.prune:
+        return
+    changed = {
+        "judge_against": tree.judge_against != "parent",
+        "judge_at": tree.judge_at != 1.0,
+        "undo": tree.undo != "whole",
+        "net_gain_test": tree.net_gain_test != "point",
+    }
+    for name, set_ in changed.items():
+        if set_:
+            raise ConfigError(f"tree.{name}", getattr(tree, name), "needs tree.prune: true")
 
 
 def check_budget(job: JobConfig) -> None:

@@ -121,3 +121,7 @@ class ContextsConfig(StrictSection):
     """Simulator parameters set to one value for every context (not observed)."""
     groups: list[GroupSpec] = Field(default_factory=list)
     """Optional true groups; when given they must cover ids 0..n-1 exactly once."""
+    accept_no_effect: list[str] = Field(default_factory=list)
+    """Simulator parameters driven by a feature that the effect check found to change
+    nothing, run deliberately anyway (a paper's setting kept as written; see
+    ctxtree.envs.effects)."""

@@ -58,11 +58,32 @@ class TreeConfig(StrictSection):
     proportional: a node gets the budget times its share of all contexts, so each tree level
     costs one budget in total (baselines' cluster policies follow the same rule)."""
     prune: bool = True
-    """A split must pay: once a node's children are trained, each is compared with the
-    node's own policy on the child's contexts (paired episodes); when no child is better
-    with p < ``prune_alpha``, or the children lose in total (their differences weighted by
-    contexts), the split is undone (children kept as ``pruned``, the node is a leaf again
-    and the composite routes to it)."""
+    """A split must pay: once a node's children are trained (``judge_at``), each is compared
+    with the alternative (``judge_against``) on the child's contexts (paired episodes). The
+    split pays when some child is better with p < ``prune_alpha`` and the net gain on the
+    node's contexts (the children's differences weighted by their contexts) is above 0
+    (``net_gain_test``); under ``undo: partial`` only the children that are better stay and
+    the others' contexts go back to the alternative's policy. A split that does not pay is
+    undone (children kept as ``pruned``, the node is a leaf again and the composite routes
+    to it, or to its continuation)."""
+    judge_against: Literal["parent", "continued"] = "parent"
+    """What a child is judged against (``prune``): "parent", its parent's policy as it
+    stands (the earlier rule); "continued", the compute-matched alternative: the parent
+    trained on, on all its contexts, for as many env steps as its children spent by then
+    (its continuation). Under "continued" the contexts of undone children go to the
+    continuation, which trains on them with the undone children's unspent budget."""
+    judge_at: float = Field(default=1.0, gt=0, le=1)
+    """Share of a child's budget after which its split is judged (``prune``): 1 judges after
+    the full budget; below 1 (early judgement), children train this share, are judged,
+    and only the children that pay train the rest of their budget."""
+    undo: Literal["whole", "partial"] = "whole"
+    """whole: a split that pays keeps all its children, one that does not is undone whole
+    (the earlier rule); partial: only the children that beat the alternative are kept, the
+    others' contexts go back to it."""
+    net_gain_test: Literal["point", "interval"] = "point"
+    """How the split's net gain must be above 0: its point estimate (the earlier rule) or
+    the lower bound of its 95% interval (stratified paired bootstrap over the children's
+    episodes)."""
     prune_episodes: int = Field(default=100, ge=10, le=MAX_BATCH)
     """Paired episodes per child in that comparison (stratified by true group)."""
     prune_alpha: float = Field(default=0.05, gt=0, lt=1)

@@ -158,14 +158,14 @@ class MethodPolicy:
 
 def load_algo1(run_dir: str) -> MethodPolicy:
     """Algorithm 1's composite policy of a finished tree; its budget counts every node
-    trained, pruned ones included."""
+    trained, pruned ones and continuations included."""
     composite = CompositePolicy.load(run_dir)
     leaves = [n for n in composite.nodes.values() if not composite.children[n.node_id]]
     trained = TreeStore(run_dir).read_tree().nodes.values()
     return MethodPolicy(
         name="algo1",
         clusters={n.node_id: np.asarray(n.members) for n in leaves},
-        checkpoints={n.node_id: n.trained_checkpoint() for n in leaves},
+        checkpoints={n.node_id: composite.acting[n.node_id] for n in leaves},
         env_steps=sum(n.env_steps for n in trained),
         wall_s=sum(n.wall_s for n in trained),
         router=composite.router,

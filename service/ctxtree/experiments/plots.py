@@ -16,7 +16,7 @@ from matplotlib.ticker import FuncFormatter, MaxNLocator
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.curves import clean_history, majority_group
 from ctxtree.experiments.methods import MethodName
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState
 
 MARKERS = "os^Dv<>P*X"
 FAMILY_COLOURS = {
@@ -181,8 +181,12 @@ def _box_text(node: NodeRecord, contexts: ContextSet | None) -> str:
         text += f"\nsplit K={node.k}"
     if node.vs_parent is not None:
         text += f"\nvs parent {node.vs_parent:+.3g} (p {node.vs_parent_p:.2g})"
-    if node.status == NodeStatus.PRUNED:
+    if node.role == NodeRole.CONTINUATION:
+        text += "\nCONTINUED PARENT"
+    elif node.status == NodeStatus.PRUNED:
         text += "\nPRUNED"
+    if node.acts_with:
+        text += f"\nacts with {node.acts_with}"
     return text
 
 
@@ -196,7 +200,7 @@ def tree_drawing(state: TreeState, path: Path, *, contexts: ContextSet | None = 
     for node in state.nodes.values():
         if node.parent_id:
             (x0, y0), (x1, y1) = pos[node.parent_id], pos[node.node_id]
-            dashed = node.status == NodeStatus.PRUNED
+            dashed = node.status == NodeStatus.PRUNED or node.role == NodeRole.CONTINUATION
             ax.plot([x0, x1], [y0, y1], "--" if dashed else "-", color="0.5", lw=1, zorder=1)
     for node in state.nodes.values():
         text = _box_text(node, contexts)

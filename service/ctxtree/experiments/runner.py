@@ -26,6 +26,7 @@ from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.config.experiment import ExperimentConfig, Method
 from ctxtree.envs.contexts import ContextSet, sample_contexts
+from ctxtree.envs.effects import check_effects
 from ctxtree.experiments.baselines import train_baselines
 from ctxtree.experiments.methods import expand
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
@@ -114,6 +115,7 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
     """
     check_tree(job)
     contexts = sample_contexts(job.contexts)
+    check_effects(job, contexts)
     cells = cells_of(job)
     for cell in cells:
         check_algorithm_config(cell_job(job, cell), contexts)

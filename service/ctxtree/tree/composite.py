@@ -55,6 +55,7 @@ class CompositePolicy:
         contexts: ContextSet,
         metric: str,
         obs_shape: tuple[int, ...],
+        acting: dict[str, str] | None = None,
     ) -> None:
         self.nodes = nodes
         self.metric = metric
@@ -71,6 +72,12 @@ class CompositePolicy:
             owner={c: leaf.node_id for leaf in leaves for c in leaf.members},
             unseen=self._descend,
         )
+        self.acting = {
+            leaf.node_id: (acting or {}).get(leaf.node_id) or leaf.trained_checkpoint()
+            for leaf in leaves
+        }
+        """The checkpoint that acts for each leaf's contexts (its own, or the continued
+        parent's for contexts a judged split gave back)."""
         self._policies: dict[str, GreedyPolicy] = {}
         self._modules: dict[str, F1Module] = {}
 
@@ -86,24 +93,32 @@ class CompositePolicy:
         """
         store = TreeStore(str(run_dir))
         state = store.read_tree()
-        tree = {k: n for k, n in state.nodes.items() if n.status != NodeStatus.PRUNED}
-        bad = [n.node_id for n in tree.values() if n.status != NodeStatus.DONE]
+        tree = {n.node_id: n for n in state.tree_nodes()}
+        actors = {n.acts_with for n in tree.values() if n.acts_with}
+        bad = [
+            n.node_id
+            for n in (*tree.values(), *(state.nodes[a] for a in actors))
+            if n.status != NodeStatus.DONE
+        ]
         if not tree or bad:
             raise ValueError(f"{run_dir}: the tree is not finished (nodes not done: {bad})")
+        acting = {n.node_id: state.acting_checkpoint(n) for n in tree.values()}
         for node in tree.values():  # leaves act, inner nodes route unseen contexts
             require_checkpoint(node.trained_checkpoint())
+            require_checkpoint(acting[node.node_id])
         first = load_module(tree[next(iter(tree))].checkpoint)
         return cls(
             nodes=tree,
             contexts=store.read_contexts(),
             metric=store.run.read_job().clustering.metric,
             obs_shape=tuple(cast(gym.spaces.Dict, first.observation_space)[OBS].shape or ()),
+            acting=acting,
         )
 
     def policy(self, node_id: str) -> GreedyPolicy:
         """The greedy policy of one node (loaded once)."""
         if node_id not in self._policies:
-            self._policies[node_id] = GreedyPolicy.load(self.nodes[node_id].checkpoint)
+            self._policies[node_id] = GreedyPolicy.load(self.acting[node_id])
         return self._policies[node_id]
 
     def _module(self, node_id: str) -> F1Module:

@@ -28,6 +28,7 @@ from ray.tune.experiment import Trial
 from ctxtree.config import JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
+from ctxtree.envs.effects import check_effects
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
@@ -36,8 +37,16 @@ from ctxtree.tree.progress import log
 from ctxtree.tree.prune import Judgement, finish_judgement, start_judgement
 from ctxtree.tree.schedule import next_work, tree_finished
 from ctxtree.tree.split_rule import SplitDecision, decide_split
-from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
-from ctxtree.tree.trial import StoredPlans, trial_trainable
+from ctxtree.tree.store import (
+    NodeEmbeddings,
+    NodeRecord,
+    NodeRole,
+    NodeStatus,
+    TreeState,
+    TreeStore,
+    continuation_id,
+)
+from ctxtree.tree.trial import StoredPlans, node_budget, trial_trainable
 from ctxtree.tree.tune_hooks import FINISHED, GrowthCallback, NodeSearcher, growing
 from ctxtree.tree.tuners import record_trial, restorable, run_config
 
@@ -73,6 +82,7 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
     """
     check_tree(job)
     contexts = sample_contexts(job.contexts)
+    check_effects(job, contexts)
     check_algorithm_config(job, contexts)
     store = TreeStore(run_dir)
     state, resumed = store.start_or_resume(job, contexts, _new_tree(job, contexts))
@@ -151,8 +161,8 @@ class TreeGrower:
         for parent_id, judgement in list(self.judging.items()):
             if judgement.ready():
                 del self.judging[parent_id]
-                if finish_judgement(self.job, self.state, judgement):  # did the split pay?
-                    log(f"node {parent_id}: {self.state.nodes[parent_id].split_reason}")
+                verdict = finish_judgement(self.job, self.state, judgement)  # did it pay?
+                log(f"node {parent_id}: {verdict.summary()}")
                 changed = True
         work = next_work(self.state, prune=self.job.tree.prune, busy=self._busy())
         for parent in work.judge:
@@ -201,13 +211,20 @@ def expand(job: JobConfig, contexts: ContextSet, node: NodeRecord, state: TreeSt
     )
     log(f"node {node.node_id}: {'split' if part else 'leaf'} - {decision.reason}")
     if part is not None:
-        for child in _children(node, members.ids, part):
+        kids = _children(job, node, members.ids, part)
+        for child in kids:
             state.nodes[child.node_id] = child
+        if job.tree.prune and job.tree.judge_against == "continued":
+            continuation = _continuation(job, node, kids)
+            state.nodes[continuation.node_id] = continuation
 
 
-def _children(node: NodeRecord, member_ids: np.ndarray, part: Partition) -> list[NodeRecord]:
-    """The pending children of a node that splits by ``part``."""
-    return [
+def _children(
+    job: JobConfig, node: NodeRecord, member_ids: np.ndarray, part: Partition
+) -> list[NodeRecord]:
+    """The pending children of a node that splits by ``part`` (to be judged after the share
+    ``tree.judge_at`` of their budget)."""
+    kids = [
         NodeRecord(
             node_id=f"{node.node_id}.{j}",
             parent_id=node.node_id,
@@ -220,6 +237,28 @@ def _children(node: NodeRecord, member_ids: np.ndarray, part: Partition) -> list
         )
         for j in range(part.k)
     ]
+    if job.tree.prune and job.tree.judge_at < 1:
+        for kid in kids:
+            kid.target_steps = max(1, round(job.tree.judge_at * node_budget(job, kid.n_contexts)))
+    return kids
+
+
+def _continuation(job: JobConfig, node: NodeRecord, kids: list[NodeRecord]) -> NodeRecord:
+    """The compute-matched alternative of a split: ``node``'s algorithm restored and trained
+    on, on all its contexts, for the env steps its children train before their judgement."""
+    return NodeRecord(
+        node_id=continuation_id(node.node_id),
+        parent_id=node.node_id,
+        depth=node.depth + 1,
+        algorithm=node.algorithm,
+        n_contexts=node.n_contexts,
+        members=list(node.members),
+        role=NodeRole.CONTINUATION,
+        split=False,
+        split_reason=f"the continuation of node {node.node_id} (its split's alternative)",
+        start_steps=node.start_steps + node.env_steps,
+        target_steps=sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids),
+    )
 
 
 # ------------------------------------------------------------------------------ details

@@ -1,19 +1,30 @@
-"""A split must pay (``tree.prune``): once a node's children are trained, each child's
-policy is compared with its parent's on the child's own contexts, and a split that does not
-pay is undone.
+"""A split must pay (``tree.prune``): once a node's children are trained (all of their budget,
+or the share ``tree.judge_at`` of it), each child's policy is compared with the alternative
+on the child's own contexts, and a split that does not pay is undone.
 
-The comparison is the paired protocol's: a seeded episode set on the child's contexts
+The alternative (``tree.judge_against``) is the parent's policy as it stands, or, compute-
+matched, the parent *continued*: its whole algorithm trained on, on all its contexts, for
+as many env steps as its children spent by then (a node of role ``continuation``). The
+comparison is the paired protocol's: a seeded episode set on the child's contexts
 (stratified by true group when declared), played by both policies with the same context and
-initial-state seed, tested with a two-sided paired t-test. A child *beats* its parent when
-its mean return is higher with p < ``tree.prune_alpha``. A split *pays* when some child beats
-the parent and the children together do better than the parent on the parent's contexts (the
-children's differences weighted by their contexts, the split's net gain, above 0): one child
-a little better and a sibling much worse is a loss for the composite, and is undone too.
-When a split does not pay, the children are kept in the store with status ``pruned`` and
-their numbers, and the parent is a leaf again (the composite routes its contexts to it; its
-children are never expanded). Which splits are
-ready to be judged is :mod:`ctxtree.tree.schedule`'s answer; the comparisons run as Ray
-tasks while the tree's other trials go on.
+initial-state seed, tested with a two-sided paired t-test. A child *beats* the alternative
+when its mean return is higher with p < ``tree.prune_alpha``.
+
+The verdict (:func:`judge_split`, pure): under ``undo: whole`` the split pays when some
+child beats the alternative and the net gain (the children's differences weighted by their
+share of the contexts) is above 0, by its point estimate or by the lower bound of its
+stratified bootstrap interval (``tree.net_gain_test``); under ``undo: partial`` only the
+children that beat the alternative are kept, the others count 0 in the net gain and their
+contexts go back to the alternative (their leaf ``acts_with`` it). A split that does not
+pay is undone whole: its children are kept in the store as ``pruned`` with their numbers
+and the parent is a leaf again (acting with its continuation when there is one).
+
+After the verdict (:func:`finish_judgement`): children judged early that are kept train
+the rest of their budget; the continuation, when it now serves contexts, trains on them
+with what the undone children did not spend (so an undone split costs its children's
+judging share, not their whole budget). Which splits are ready to be judged is
+:mod:`ctxtree.tree.schedule`'s answer; the comparisons run as Ray tasks while the tree's
+other trials go on.
 """
 
 from __future__ import annotations
@@ -22,22 +33,26 @@ import zlib
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ctxtree.config import JobConfig
+from ctxtree.config.tree import TreeConfig
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.ray_session import on_this_node
-from ctxtree.statistics import PairedComparison, paired_comparison
+from ctxtree.statistics import PairedComparison, paired_comparison, weighted_net_gain
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import Episode, episode_envs, paired_episode_set, run_episodes
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.trial import node_budget
 
 
 @dataclass(frozen=True)
 class ChildTest:
-    """One child against its parent: both checkpoints and the child's episode set."""
+    """One child against its alternative: both checkpoints and the child's episode set."""
 
     child_id: str
     child_checkpoint: str
-    parent_checkpoint: str
+    alternative_checkpoint: str
     family: str
     max_episode_steps: int | None
     contexts: dict
@@ -46,8 +61,17 @@ class ChildTest:
     seed: int
 
 
-def compare_with_parent(test: ChildTest) -> PairedComparison:
-    """Child minus parent return on the child's episode set (runs in a Ray task)."""
+@dataclass(frozen=True)
+class ChildResult:
+    """A child minus its alternative on the child's episode set."""
+
+    comparison: PairedComparison
+    differences: np.ndarray
+    """Per episode, the child's return minus the alternative's."""
+
+
+def compare_with_alternative(test: ChildTest) -> ChildResult:
+    """Child minus alternative return on the child's episode set (runs in a Ray task)."""
     import torch
 
     torch.set_num_threads(1)
@@ -56,35 +80,97 @@ def compare_with_parent(test: ChildTest) -> PairedComparison:
         family=test.family, contexts=contexts, max_episode_steps=test.max_episode_steps
     )
     child = run_episodes(GreedyPolicy.load(test.child_checkpoint).act, envs, test.episodes)
-    parent = run_episodes(GreedyPolicy.load(test.parent_checkpoint).act, envs, test.episodes)
-    return paired_comparison(child, parent, seed=test.seed)
+    other = run_episodes(GreedyPolicy.load(test.alternative_checkpoint).act, envs, test.episodes)
+    return ChildResult(
+        comparison=paired_comparison(child, other, seed=test.seed),
+        differences=np.asarray(child, dtype=np.float64) - np.asarray(other, dtype=np.float64),
+    )
 
 
 def beats_parent(result: PairedComparison, alpha: float) -> bool:
-    """A child beats its parent: higher mean return, paired p below ``alpha``."""
+    """A child beats its alternative: higher mean return, paired p below ``alpha``."""
     return result.mean_difference > 0 and result.p_value < alpha
 
 
 def net_gain(kids: list[NodeRecord]) -> float:
     """The split's gain on its parent's contexts: each child's recorded difference from the
-    parent (``vs_parent``), weighted by the child's share of the contexts."""
+    alternative (``vs_parent``), weighted by the child's share of the contexts."""
     total = sum(k.n_contexts for k in kids)
     return sum(k.n_contexts * (k.vs_parent or 0.0) for k in kids) / total
 
 
-def split_pays(kids: list[NodeRecord], results: dict[str, PairedComparison], alpha: float) -> bool:
-    """A split is kept: some child beats its parent and the net gain (of the recorded
-    differences) is above 0."""
-    return any(beats_parent(results[k.node_id], alpha) for k in kids) and net_gain(kids) > 0
+@dataclass(frozen=True)
+class SplitVerdict:
+    """What a judged split keeps: the children that stay, those undone, and why."""
+
+    kept: tuple[str, ...]
+    undone: tuple[str, ...]
+    net_gain: PairedComparison
+    """The net gain of the children kept (undone ones count 0); of all children when none
+    would be kept (what keeping the split whole would have gained)."""
+    reason: str
+
+    @property
+    def pays(self) -> bool:
+        return bool(self.kept)
+
+    def summary(self) -> str:
+        """One line: kept, kept in part, or undone, and why."""
+        if not self.pays:
+            return f"split undone - {self.reason}"
+        part = f" (undone: {', '.join(self.undone)})" if self.undone else ""
+        return f"split kept{part} - {self.reason}"
+
+
+def judge_split(
+    kids: list[NodeRecord], results: dict[str, ChildResult], tree: TreeConfig, *, seed: int = 0
+) -> SplitVerdict:
+    """The verdict on one split from its children's comparisons (see the module doc)."""
+    alpha = tree.prune_alpha
+    beats = {k.node_id for k in kids if beats_parent(results[k.node_id].comparison, alpha)}
+    if tree.undo == "partial":
+        kept = [k for k in kids if k.node_id in beats]
+    else:
+        kept = list(kids) if beats else []
+    total = sum(k.n_contexts for k in kids)
+    counted = kept or kids
+    gain = weighted_net_gain(
+        [results[k.node_id].differences for k in counted],
+        [k.n_contexts / total for k in counted],
+        seed=seed,
+    )
+    bound = gain.mean_difference if tree.net_gain_test == "point" else gain.ci_low
+    if not kept:
+        best = max(kids, key=lambda k: results[k.node_id].comparison.mean_difference)
+        top = results[best.node_id].comparison
+        reason = (
+            f"no child beat the {_alternative(tree)} with p < {alpha} (best {best.node_id}: "
+            f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
+        )
+    elif bound <= 0:
+        kept = []
+        reason = (
+            f"the children do not gain on this node's contexts (net "
+            f"{gain.mean_difference:+.3g} [{gain.ci_low:+.3g}, {gain.ci_high:+.3g}])"
+        )
+    else:
+        reason = f"net gain {gain.mean_difference:+.3g} [{gain.ci_low:+.3g}, {gain.ci_high:+.3g}]"
+    kept_ids = tuple(k.node_id for k in kept)
+    undone = tuple(k.node_id for k in kids if k.node_id not in kept_ids)
+    return SplitVerdict(kept=kept_ids, undone=undone, net_gain=gain, reason=reason)
+
+
+def _alternative(tree: TreeConfig) -> str:
+    return "continued parent" if tree.judge_against == "continued" else "parent"
 
 
 @dataclass(frozen=True)
 class Judgement:
-    """The comparisons of one split's children with their parent, running as Ray tasks."""
+    """The comparisons of one split's children with their alternative, as Ray tasks."""
 
     parent_id: str
     comparisons: dict[str, Any]
-    """child id -> the Ray object ref of its :class:`PairedComparison`."""
+    """child id -> the Ray object ref of its :class:`ChildResult`."""
 
     def ready(self) -> bool:
         """Every comparison has finished (never blocks)."""
@@ -98,23 +184,25 @@ class Judgement:
 def start_judgement(
     job: JobConfig, contexts: ContextSet, parent: NodeRecord, state: TreeState
 ) -> Judgement:
-    """Start comparing each child of ``parent`` with it (one Ray task per child).
+    """Start comparing each child of ``parent`` with its alternative (a Ray task per child).
 
     The tasks reserve no CPU: judging is the driver's work, like embedding and clustering,
     and runs beside the trials; with a CPU each it could wait for good behind the one ended
     trial's process that Tune keeps for the next trial (``reuse_actors``).
     """
-    task = on_this_node(compare_with_parent, num_cpus=0)
-    tests = [_child_test(job, contexts, parent, c) for c in state.children(parent.node_id)]
+    task = on_this_node(compare_with_alternative, num_cpus=0)
+    other = alternative_of(parent, state).trained_checkpoint()
+    tests = [_child_test(job, contexts, c, other) for c in state.children(parent.node_id)]
     return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
 
 
-def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> bool:
-    """Record each child's comparison; undo the split when it does not pay.
+def alternative_of(parent: NodeRecord, state: TreeState) -> NodeRecord:
+    """The node a split's children are judged against: the parent's continuation, if any."""
+    return state.continuation(parent.node_id) or parent
 
-    Returns:
-        Whether the split was undone.
-    """
+
+def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> SplitVerdict:
+    """Record each child's comparison and apply the split's verdict (see the module doc)."""
     import ray
 
     refs = judgement.comparisons
@@ -122,22 +210,71 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
     for kid in kids:
-        _record(kid, results[kid.node_id])
-    if split_pays(kids, results, job.tree.prune_alpha):
-        return False
-    _undo(parent, kids, reason=_why_undone(kids, results, job.tree.prune_alpha))
-    return True
+        _record(kid, results[kid.node_id].comparison)
+    seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
+    verdict = judge_split(kids, results, job.tree, seed=seed)
+    apply_verdict(job, state, parent, verdict)
+    return verdict
+
+
+def apply_verdict(
+    job: JobConfig, state: TreeState, parent: NodeRecord, verdict: SplitVerdict
+) -> None:
+    """Keep, undo and re-plan the split's nodes as the verdict says."""
+    kids = {k.node_id: k for k in state.children(parent.node_id)}
+    actor = alternative_of(parent, state)
+    parent.net_gain = verdict.net_gain.mean_difference
+    parent.net_gain_low, parent.net_gain_high = verdict.net_gain.ci_low, verdict.net_gain.ci_high
+    if not verdict.pays:
+        parent.split = False
+        parent.split_reason = f"split undone, {verdict.reason}; was: {parent.split_reason}"
+        parent.acts_with = actor.node_id if actor is not parent else None
+        for kid in kids.values():
+            kid.status = NodeStatus.PRUNED
+    else:
+        parent.split_reason = f"{parent.split_reason}; kept: {verdict.reason}"
+        for node_id in verdict.undone:
+            kid = kids[node_id]
+            kid.split = False
+            kid.split_reason = f"undone: its contexts go to node {actor.node_id}"
+            kid.acts_with = actor.node_id
+        for node_id in verdict.kept:
+            _train_the_rest(job, kids[node_id])
+    if actor is not parent:
+        _continue(job, actor, [kids[i] for i in verdict.undone], whole=not verdict.pays)
+
+
+def _train_the_rest(job: JobConfig, kid: NodeRecord) -> None:
+    """A kept child judged before its full budget trains the rest of it."""
+    if kid.env_steps < node_budget(job, kid.n_contexts):
+        kid.status, kid.target_steps = NodeStatus.PENDING, None
+
+
+def _continue(
+    job: JobConfig, continuation: NodeRecord, undone: list[NodeRecord], *, whole: bool
+) -> None:
+    """The continuation serves the undone children's contexts (all of its parent's when the
+    split is undone whole) and trains on them with what those children did not spend, the
+    steps it spent while they were judged included."""
+    if not undone:
+        return
+    if not whole:
+        continuation.members = sorted(c for k in undone for c in k.members)
+        continuation.n_contexts = len(continuation.members)
+    unspent = sum(node_budget(job, k.n_contexts) - k.env_steps for k in undone)
+    if unspent > continuation.env_steps:
+        continuation.status, continuation.target_steps = NodeStatus.PENDING, unspent
 
 
 def _child_test(
-    job: JobConfig, contexts: ContextSet, parent: NodeRecord, child: NodeRecord
+    job: JobConfig, contexts: ContextSet, child: NodeRecord, alternative: str
 ) -> ChildTest:
     members = contexts.subset(child.members)
     seed = zlib.crc32(f"{job.training.seed}/{child.node_id}".encode())
     return ChildTest(
         child_id=child.node_id,
         child_checkpoint=child.trained_checkpoint(),
-        parent_checkpoint=parent.trained_checkpoint(),
+        alternative_checkpoint=alternative,
         family=job.env.family,
         max_episode_steps=job.env.max_episode_steps,
         contexts=members.to_payload(),
@@ -152,24 +289,4 @@ def _record(child: NodeRecord, result: PairedComparison) -> None:
     child.vs_parent = result.mean_difference
     child.vs_parent_low, child.vs_parent_high = result.ci_low, result.ci_high
     child.vs_parent_p = result.p_value
-
-
-def _why_undone(kids: list[NodeRecord], results: dict[str, PairedComparison], alpha: float) -> str:
-    """Why a split does not pay, in the words of the tree store's ``split_reason``."""
-    if any(beats_parent(results[k.node_id], alpha) for k in kids):
-        net = net_gain(kids)
-        return f"the children together lose on this node's contexts (net {net:+.3g})"
-    best = max(kids, key=lambda k: results[k.node_id].mean_difference)
-    top = results[best.node_id]
-    return (
-        f"no child beat this node with p < {alpha} (best {best.node_id}: "
-        f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
-    )
-
-
-def _undo(parent: NodeRecord, kids: list[NodeRecord], *, reason: str) -> None:
-    """The parent is a leaf again; its children stay in the store as pruned."""
-    parent.split = False
-    parent.split_reason = f"split undone, {reason}; was: {parent.split_reason}"
-    for kid in kids:
-        kid.status = NodeStatus.PRUNED
+    child.judged_steps = child.env_steps

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Collection
 from dataclasses import dataclass
 
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,10 @@ def next_work(state: TreeState, *, prune: bool, busy: Collection[str] = ()) -> T
     expand = [
         n
         for n in state.nodes.values()
-        if n.status == NodeStatus.DONE and n.split is None and _family_settled(n, state, prune)
+        if n.status == NodeStatus.DONE
+        and n.split is None
+        and n.role == NodeRole.CLUSTER
+        and _family_settled(n, state, prune)
     ]
     return TreeWork(train=train, judge=judge, expand=expand)
 
@@ -53,13 +56,16 @@ def tree_finished(state: TreeState, *, prune: bool) -> bool:
 
 
 def _awaits_judgement(parent: NodeRecord, state: TreeState) -> bool:
-    """A split whose children are all trained and at least one not compared yet."""
+    """A split whose children (and continuation, if any) are trained for their judgement,
+    and at least one child not compared yet."""
     kids = state.children(parent.node_id)
+    continuation = state.continuation(parent.node_id)
     return bool(
         parent.split
         and kids
         and all(k.status == NodeStatus.DONE for k in kids)
         and any(k.vs_parent is None for k in kids)
+        and (continuation is None or continuation.status == NodeStatus.DONE)
     )
 
 
@@ -69,6 +75,8 @@ def _family_settled(node: NodeRecord, state: TreeState, prune: bool) -> bool:
     if node.parent_id is None or not prune:
         return True
     kids = state.children(node.parent_id)
+    if all(k.vs_parent is not None for k in kids):
+        return True  # judged (kept children may still train the rest of their budget)
     if any(k.status == NodeStatus.PENDING for k in kids):
         return False
     if any(k.status == NodeStatus.FAILED for k in kids):

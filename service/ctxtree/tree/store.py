@@ -39,6 +39,15 @@ class NodeStatus(StrEnum):
     PRUNED = "pruned"
 
 
+class NodeRole(StrEnum):
+    """What a node's policy is for: a cluster of the tree, or its parent *continued* on the
+    parent's contexts for the env steps the children spend (the compute-matched alternative
+    a split is judged against, ``tree.judge_against: continued``; never part of the tree)."""
+
+    CLUSTER = "cluster"
+    CONTINUATION = "continuation"
+
+
 @dataclass
 class NodeRecord:
     """One node of the tree, as stored in ``nodes.parquet``."""
@@ -73,6 +82,23 @@ class NodeRecord:
     vs_parent_low: float | None = None
     vs_parent_high: float | None = None
     vs_parent_p: float | None = None
+    role: NodeRole = NodeRole.CLUSTER
+    target_steps: int | None = None
+    """Env steps this node trains to in its current stage (None: its full budget); a child
+    judged early trains ``tree.judge_at`` of its budget first."""
+    start_steps: int = 0
+    """Env steps already in the checkpoint the node starts from and not its own (a
+    continuation restores its parent's whole algorithm)."""
+    judged_steps: int | None = None
+    """This node's env steps when the split that made it was judged."""
+    acts_with: str | None = None
+    """A leaf whose contexts went back to its parent: the node whose policy acts for them
+    (the parent's continuation; partial or whole undo of a split)."""
+    net_gain: float | None = None
+    """A judged split's gain on this node's contexts: the size-weighted mean, over the kept
+    children, of child minus alternative (undone children count 0), with its 95% interval."""
+    net_gain_low: float | None = None
+    net_gain_high: float | None = None
     members: list[int] = field(default_factory=list, repr=False)
 
     def trained_checkpoint(self) -> str:
@@ -113,6 +139,14 @@ NODE_SCHEMA = pa.schema(
         ("vs_parent_low", pa.float64()),
         ("vs_parent_high", pa.float64()),
         ("vs_parent_p", pa.float64()),
+        ("role", pa.string()),
+        ("target_steps", pa.int64()),
+        ("start_steps", pa.int64()),
+        ("judged_steps", pa.int64()),
+        ("acts_with", pa.string()),
+        ("net_gain", pa.float64()),
+        ("net_gain_low", pa.float64()),
+        ("net_gain_high", pa.float64()),
     ]
 )
 MEMBERS_SCHEMA = pa.schema([("node_id", pa.string()), ("context_id", pa.int64())])
@@ -135,6 +169,11 @@ HISTORY_SCHEMA = pa.schema(
 )
 
 
+def continuation_id(node_id: str) -> str:
+    """The id of a node's continuation."""
+    return f"{node_id}.c"
+
+
 @dataclass(frozen=True)
 class NodeEmbeddings:
     """phi_c of one node's members from that node's critic, and the child each went to."""
@@ -153,20 +192,30 @@ class TreeState:
     history: list[dict[str, Any]] = field(default_factory=list)
 
     def children(self, node_id: str) -> list[NodeRecord]:
-        """A node's children in the tree (pruned ones are not)."""
+        """A node's children in the tree (pruned ones and continuations are not)."""
+        return [n for n in self.tree_nodes() if n.parent_id == node_id]
+
+    def tree_nodes(self) -> list[NodeRecord]:
+        """The nodes of the tree: neither pruned nor continuations."""
         return [
             n
             for n in self.nodes.values()
-            if n.parent_id == node_id and n.status != NodeStatus.PRUNED
+            if n.status != NodeStatus.PRUNED and n.role == NodeRole.CLUSTER
         ]
 
     def leaves(self) -> list[NodeRecord]:
         """Nodes of the tree without children (pruned nodes are not in the tree)."""
-        return [
-            n
-            for n in self.nodes.values()
-            if n.status != NodeStatus.PRUNED and not self.children(n.node_id)
-        ]
+        return [n for n in self.tree_nodes() if not self.children(n.node_id)]
+
+    def continuation(self, node_id: str) -> NodeRecord | None:
+        """The continuation of a node (its split's compute-matched alternative), if any."""
+        return self.nodes.get(continuation_id(node_id))
+
+    def acting_checkpoint(self, node: NodeRecord) -> str:
+        """The checkpoint whose policy acts for a leaf's contexts: its own, or that of the
+        node it acts with (:attr:`NodeRecord.acts_with`)."""
+        actor = self.nodes[node.acts_with] if node.acts_with else node
+        return actor.trained_checkpoint()
 
     def pruned(self) -> list[NodeRecord]:
         return [n for n in self.nodes.values() if n.status == NodeStatus.PRUNED]
@@ -225,6 +274,7 @@ class TreeStore:
         columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
         rows = {c: [getattr(n, c) for n in nodes] for c in columns}
         rows["status"] = [str(s) for s in rows["status"]]
+        rows["role"] = [str(r) for r in rows["role"]]
         rows["checkpoint"] = [self._stored_location(c) for c in rows["checkpoint"]]
         self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
 
@@ -253,6 +303,8 @@ class TreeStore:
         state = TreeState()
         for row in self.run.read_table("nodes.parquet").to_pylist():
             row["status"] = NodeStatus(row["status"])
+            row["role"] = NodeRole(row.get("role") or NodeRole.CLUSTER)
+            row["start_steps"] = row.get("start_steps") or 0
             row["checkpoint"] = self._location(row["checkpoint"])
             state.nodes[row["node_id"]] = NodeRecord(**row)
         for node_id, ids in _members_of(self.run.read_table("members.parquet")).items():

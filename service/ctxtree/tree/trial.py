@@ -34,8 +34,8 @@ from ctxtree.config import JobConfig
 from ctxtree.config.training import Architecture
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
-from ctxtree.training.policy import load_module
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.training.policy import load_module, require_checkpoint
+from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
 
 CHECKPOINT_EVERY = 5
 CURVE_FILE = "curve.json"
@@ -53,11 +53,17 @@ class TrialPlan:
     node_id: str
     context_ids: tuple[int, ...]
     env_steps: int
-    """Budget in env steps (training stops at the first iteration reaching it)."""
+    """Budget in env steps (training stops at the first iteration reaching it), counted as
+    the algorithm counts them: those of a restored checkpoint (``restore_from``) included."""
     architecture: Architecture = "f1"
     """f1 for Algorithm 1's nodes; the baselines' critic is the experiment's choice."""
     parent_checkpoint: str | None = None
     """Start from these weights (``tree.init: parent``); None starts from scratch."""
+    restore_from: str | None = None
+    """Restore the whole algorithm (weights, optimiser, counters) from this checkpoint and
+    train on: a node's next stage, or a continuation of its parent."""
+    own_curve: bool = False
+    """The restored checkpoint is this node's own: its training curve goes on."""
     stop_return: float | None = None
     """Stop early once the smoothed training return reaches this."""
 
@@ -100,10 +106,28 @@ def plan_trial(
 
 
 def node_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
-    """What the trial of an Algorithm 1 node trains on, and where it starts from."""
+    """What the trial of an Algorithm 1 node trains on, where it starts from and to how many
+    env steps: its stage's target (``target_steps``, else its budget) after ``start_steps``.
+
+    A node with a checkpoint trains on from it (the rest of a budget judged early); a
+    continuation without one restores its parent's algorithm; otherwise a child starts from
+    scratch or from its parent's weights (``tree.init``).
+    """
     parent = state.nodes.get(node.parent_id) if node.parent_id else None
-    init = parent.checkpoint if (parent and job.tree.init == "parent") else None
-    return plan_trial(job, node_id=node.node_id, members=node.members, parent_checkpoint=init)
+    restore = node.checkpoint
+    if restore is None and node.role == NodeRole.CONTINUATION and parent is not None:
+        restore = parent.trained_checkpoint()
+    init = parent.checkpoint if (parent and job.tree.init == "parent" and not restore) else None
+    target = node.target_steps or node_budget(job, len(node.members))
+    return TrialPlan(
+        node_id=node.node_id,
+        context_ids=tuple(int(c) for c in node.members),
+        env_steps=node.start_steps + target,
+        parent_checkpoint=init,
+        restore_from=restore,
+        own_curve=node.checkpoint is not None,
+        stop_return=job.tree.stop_return,
+    )
 
 
 class PlanSource(Protocol):
@@ -217,6 +241,11 @@ def train_node(
         if checkpoint is not None:
             algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
             curve = read_curve(checkpoint)
+        elif plan.restore_from:
+            fs, inside = require_checkpoint(plan.restore_from)
+            algo.restore_from_path(inside, filesystem=fs)
+            if plan.own_curve:
+                curve = read_curve(Checkpoint(inside, filesystem=fs))
         elif plan.parent_checkpoint:
             _init_from_parent(algo, plan.parent_checkpoint)
         earlier = len(curve)

@@ -71,12 +71,14 @@ def record_trial(
         node.error = error or "the trial ended without its final report"
         log(f"node {node.node_id} failed: {node.error}")
         return
+    earlier = node.wall_s if node.checkpoint is not None else 0.0  # an earlier stage's
     node.status = NodeStatus.DONE
     node.checkpoint = location_of(checkpoint.path, checkpoint.filesystem)
-    node.env_steps = int(metrics.get("env_steps", 0))
+    node.env_steps = int(metrics.get("env_steps", 0)) - node.start_steps
     node.final_return = float(metrics.get("return_mean", float("nan")))
-    node.trial_start, node.trial_end = float(metrics["trial_start"]), float(metrics["now"])
-    node.wall_s = node.trial_end - node.trial_start
+    start, node.trial_end = float(metrics["trial_start"]), float(metrics["now"])
+    node.wall_s = earlier + node.trial_end - start
+    node.trial_start = node.trial_start if earlier else start
     node.ray_node_id = metrics.get("ray_node_id")
     # the checkpoint's curve is the whole trial's, across restores: it replaces any earlier
     state.history = [h for h in state.history if h["node_id"] != node.node_id]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
 
 
 def _vs_parent(node: NodeRecord) -> str:
@@ -19,7 +19,9 @@ def _vs_parent(node: NodeRecord) -> str:
 def _line(node: NodeRecord) -> str:
     ret = node.final_return
     ret_s = f"{ret:9.2f}" if ret is not None and math.isfinite(ret) else "        -"
-    if node.status == NodeStatus.PRUNED:
+    if node.role == NodeRole.CONTINUATION:
+        what = f"continuation of {node.parent_id} ({node.status})"
+    elif node.status == NodeStatus.PRUNED:
         what = "pruned"
     elif node.status != NodeStatus.DONE:
         what = node.status + (f": {node.error}" if node.error else "")
@@ -28,6 +30,9 @@ def _line(node: NodeRecord) -> str:
     else:
         what = f"leaf: {node.split_reason}"
     what += _vs_parent(node)
+    if node.net_gain is not None:
+        low, high = node.net_gain_low, node.net_gain_high
+        what += f" [net gain {node.net_gain:+.3g} ({low:+.3g}, {high:+.3g})]"
     return f"{node.n_contexts:6d} ctx  {node.env_steps:8d} steps  return {ret_s}  {what}"
 
 
@@ -56,7 +61,7 @@ def render_tree(run_dir: str) -> str:
     leaves = state.leaves()
     pruned = state.pruned()
     out.append(
-        f"{len(state.nodes) - len(pruned)} nodes, {len(leaves)} leaves"
+        f"{len(state.tree_nodes())} nodes, {len(leaves)} leaves"
         + (f", {len(pruned)} pruned" if pruned else "")
         + f", {sum(n.env_steps for n in state.nodes.values())} env steps in all"
     )
