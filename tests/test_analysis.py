@@ -93,7 +93,8 @@ def test_summary_is_the_mean_over_seeds_with_a_t_interval(experiment):
     assert summary.loc["base", "algo1_wins_paired"] == 3  # base is 30 worse on every episode
     assert summary.loc["base", "p_paired"].count(",") == 2  # one p-value per seed
     text = "\n".join(verdicts(summary.reset_index()))
-    assert "in 3/3 seeds (paired)" in text
+    assert "significantly above (p < 0.05) in 3/3 seeds and below in 0/3 (paired)" in text
+    assert summary.loc["base", "algo1_losses_paired"] == 0
     assert md_table(summary.reset_index()[["method", "value"]]).count("\n") == 3
 
 

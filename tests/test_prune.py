@@ -251,3 +251,34 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     assert set(composite.router.route_set(contexts).tolist()) == {"0"}
     assert composite.acting["0"] == cont.checkpoint
     assert "continuation of 0" in render_tree(run_dir)
+
+
+def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_the_split(
+    ray_local, tmp_path
+):
+    """The issue's case: no structure that matters (g in a narrow band, a two-mode dummy),
+    the paper's split rule, equal budgets of 40k env steps, the root still learning. Against
+    the parent as it stands, children retrained on subsets win by training alone; against
+    the parent continued for their env steps they do not, and the proposed split is undone
+    after a quarter of the children's budget."""
+    data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
+    data["training"]["env_steps"] = 40_000
+    data["tree"] = {
+        "rule": "paper",
+        "max_depth": 1,
+        "init": "parent",
+        "judge_against": "continued",
+        "judge_at": 0.25,
+        "undo": "partial",
+        "net_gain_test": "interval",
+    }
+    run_dir = str(tmp_path / "learning")
+    outcome = run_job(parse_job(data), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root = state.nodes["0"]
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    assert root.k is not None and len(kids) == root.k >= 2  # a split was proposed ...
+    assert root.split is False and all(k.status == NodeStatus.PRUNED for k in kids)  # undone
+    assert all(k.env_steps <= 0.25 * 40_000 + 4000 for k in kids)  # stopped at a quarter
+    assert root.acts_with == "0.c" and outcome.leaves == 1
+    assert state.nodes["0.c"].env_steps >= sum(40_000 - k.env_steps for k in kids)

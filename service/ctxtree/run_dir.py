@@ -26,11 +26,14 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
+from ctxtree.provenance import environment, first_difference, resolved_settings, settings_hash
 
 SCHEMA_VERSION = "1"
 CORRUPT = (pa.ArrowException, json.JSONDecodeError, UnicodeDecodeError)
 """What reading a truncated, byte-flipped or foreign stored file raises (with OSError)."""
 JOB_FILE = "job.json"
+PROVENANCE_FILE = "provenance.json"
+"""Where the run ran (:func:`ctxtree.provenance.environment`), written just before job.json."""
 CELLS = "cells"
 CELL_TABLES = ("episodes.parquet", "clusters.parquet", "methods.parquet")
 """An experiment cell's evaluation tables; ``methods.parquet`` is written last."""
@@ -43,6 +46,7 @@ STARTUP_FILES = frozenset(
         "members.parquet",
         "embeddings.parquet",
         "history.parquet",
+        PROVENANCE_FILE,
     }
 )
 # Fault injection for tests and drills: SIGKILL this process right after it writes this file.
@@ -197,14 +201,8 @@ class RunDir:
                 )
             return False
         stored = self.read_json(JOB_FILE)
-        if stored.get("config_hash") != job.config_hash():
-            raise ConfigError(
-                "--run-dir",
-                self.uri,
-                f"holds a run of job {stored.get('job', {}).get('name')!r} with config hash "
-                f"{stored.get('config_hash')}, not {job.config_hash()} (this job); use a new "
-                "run directory or the same config",
-            )
+        if stored.get("config_hash") != settings_hash(job):
+            raise ConfigError("--run-dir", self.uri, _binding_mismatch(stored, job))
         return True
 
     def bind(self, job: JobConfig, *, start: Callable[[], None]) -> bool:
@@ -219,12 +217,14 @@ class RunDir:
         for name in self.entries():  # what an interrupted start left
             self.fs.delete_file(self.path(name))
         start()
+        self.write_json(PROVENANCE_FILE, environment())
         self.write_json(
             JOB_FILE,
             {
                 "schema_version": SCHEMA_VERSION,
-                "config_hash": job.config_hash(),
+                "config_hash": settings_hash(job),
                 "job": job.model_dump(mode="json", by_alias=True),
+                "resolved": resolved_settings(job),
             },
         )
         return False
@@ -246,6 +246,23 @@ class RunDir:
         """Whether cell ``name`` has all its evaluation tables."""
         cell = self.cell(name)
         return all(cell.exists(t) for t in CELL_TABLES)
+
+
+def _binding_mismatch(stored: dict[str, Any], job: JobConfig) -> str:
+    """Why a stored run is not a run of ``job``: another job, or the same job resolved to
+    other values (a default changed in code since the run started)."""
+    name = stored.get("job", {}).get("name")
+    written = job.model_dump(mode="json", by_alias=True)
+    if stored.get("job") == written and "resolved" in stored:
+        diff = first_difference(stored["resolved"], resolved_settings(job))
+        return (
+            f"holds a run of job {name!r} trained with other resolved settings ({diff}; a "
+            "default changed since it started); use a new run directory"
+        )
+    return (
+        f"holds a run of job {name!r} with config hash {stored.get('config_hash')}, not "
+        f"{settings_hash(job)} (this job); use a new run directory or the same config"
+    )
 
 
 def _startup_file(name: str) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ctxtree.config import JobConfig, RangeSpec
+from ctxtree.provenance import resolved_settings, settings_hash
 
 
 def _dist(spec: RangeSpec) -> str:
@@ -16,11 +17,25 @@ def _dist(spec: RangeSpec) -> str:
     return f"{first}-{last}: {law}"
 
 
+def hyperparameter_lines(job: JobConfig) -> list[str]:
+    """The resolved hyperparameters of each algorithm the job trains (defaults filled in)."""
+    resolved = resolved_settings(job)
+    lines = []
+    for algo, values in resolved["hyperparameters"].items():
+        text = ", ".join(
+            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items()
+        )
+        lines.append(f"resolved   {algo}: {text}")
+    model = resolved["model"]
+    lines.append(f"model      {', '.join(f'{k} {v}' for k, v in model.items())}")
+    return lines
+
+
 def job_summary(job: JobConfig) -> str:
     """Job name, env, context features with their laws, transformations, groups, training."""
     c, t = job.contexts, job.training
     lines = [
-        f"job        {job.name}  (config hash {job.config_hash()})",
+        f"job        {job.name}  (config hash {settings_hash(job)}, resolved settings included)",
         f"env        {job.env.family}"
         + (f", max {job.env.max_episode_steps} steps" if job.env.max_episode_steps else ""),
         f"contexts   N = {c.n}, seed {c.seed}, {len(c.features)} observed features",
@@ -56,6 +71,15 @@ def job_summary(job: JobConfig) -> str:
             else "prune off"
         )
     )
+    if tree.prune:
+        lines.append(
+            f"judgement  against the "
+            f"{'continued parent' if tree.judge_against == 'continued' else 'parent as it stands'}"
+            f" after {tree.judge_at:g} of "
+            f"each child's budget, undo {tree.undo}, net gain by its {tree.net_gain_test}, "
+            f"children start from {tree.init}"
+        )
+    lines += hyperparameter_lines(job)
     if job.experiment is not None:
         from ctxtree.experiments.runner import cells_of, methods_of
 

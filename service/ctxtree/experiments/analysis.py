@@ -141,14 +141,24 @@ def summary_table(data: ExperimentData, split: str = "train") -> pd.DataFrame:
                 dlow, dhigh = float(g["diff_low"].iloc[0]), float(g["diff_high"].iloc[0])
             row |= {"diff": diff, "diff_low": dlow, "diff_high": dhigh}
             row |= {"p_paired": _fmt_ps(g["p_paired"]), "p_welch": _fmt_ps(g["p_welch"])}
-            row["algo1_wins_paired"] = int(((g["p_paired"] < 0.05) & (g["diff"] > 0)).sum())
-            row["algo1_wins_paper"] = int(((g["p_welch"] < 0.05) & (g["diff"] > 0)).sum())
+            row |= _wins_and_losses(g)
         for q in ("n_policies", "ari", "nmi", "pearson"):
             row[q] = float(g[q].mean())
         row |= {"env_steps": float(budget.loc[(algo, method), "env_steps"])}
         row |= {"wall_s": float(budget.loc[(algo, method), "wall_s"])}
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _wins_and_losses(g: pd.DataFrame) -> dict[str, int]:
+    """Seeds where algo1 is significantly above (wins) and below (losses) the method, p <
+    0.05, by the paired test and by the paper's Welch test; the rest are ties."""
+    out = {}
+    for protocol, p in (("paired", g["p_paired"]), ("paper", g["p_welch"])):
+        significant = p < 0.05
+        out[f"algo1_wins_{protocol}"] = int((significant & (g["diff"] > 0)).sum())
+        out[f"algo1_losses_{protocol}"] = int((significant & (g["diff"] < 0)).sum())
+    return out
 
 
 def _fmt_ps(ps: pd.Series) -> str:

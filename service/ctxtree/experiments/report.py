@@ -101,8 +101,8 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def verdicts(summary: pd.DataFrame) -> list[str]:
-    """One plain sentence per comparison (does algo1 beat it with p < 0.05, in how many
-    seeds), then where the gain comes from (:func:`gain_shares`)."""
+    """One plain sentence per comparison (in how many seeds algo1 is significantly above it
+    and in how many below, p < 0.05), then where the gain comes from (:func:`gain_shares`)."""
     out = []
     for _, r in summary[summary["method"] != "algo1"].iterrows():
         if "algo1_wins_paired" not in r or pd.isna(r["algo1_wins_paired"]):
@@ -116,12 +116,18 @@ def verdicts(summary: pd.DataFrame) -> list[str]:
             )
             continue
         out.append(
-            f"{r['algorithm']}: pi_algo1 beats {label(r['method'])} with p < 0.05 in "
-            f"{int(r['algo1_wins_paired'])}/{n} seeds (paired) and "
-            f"{int(r['algo1_wins_paper'])}/{n} seeds (paper's protocol, Welch); mean "
-            f"difference {r['diff']:,.2f} {_interval(r)}."
+            f"{r['algorithm']}: against {label(r['method'])}, pi_algo1 is significantly above "
+            f"(p < 0.05) in {_count(r, 'wins', 'paired')}/{n} seeds and below in "
+            f"{_count(r, 'losses', 'paired')}/{n} (paired); above in "
+            f"{_count(r, 'wins', 'paper')}/{n} and below in {_count(r, 'losses', 'paper')}/{n} "
+            f"(paper's protocol, Welch); mean difference {r['diff']:,.2f} {_interval(r)}."
         )
     return out + gain_shares(summary)
+
+
+def _count(r: pd.Series, what: str, protocol: str) -> str:
+    value = r.get(f"algo1_{what}_{protocol}")
+    return "?" if value is None or pd.isna(value) else str(int(value))
 
 
 def _interval(r: pd.Series) -> str:

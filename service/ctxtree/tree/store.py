@@ -2,7 +2,9 @@
 
 A tree's run directory (:class:`ctxtree.run_dir.RunDir`) holds:
 
-- ``job.json``         the validated job, its config hash and the schema version;
+- ``job.json``         the validated job, its resolved settings (ctxtree.provenance), their
+  hash and the schema version;
+- ``provenance.json``  where it ran: package versions, the code's commit, Python, OS, threads;
 - ``contexts.parquet`` the context table (see ctxtree.envs.contexts);
 - ``nodes.parquet``    one row per tree node (:data:`NODE_SCHEMA`);
 - ``members.parquet``  (node_id, context_id): which contexts each node trains on;
@@ -24,7 +26,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pyarrow as pa
 
-from ctxtree.config import JobConfig
+from ctxtree.config import ConfigError, JobConfig
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.run_dir import RunDir
 
@@ -174,6 +176,16 @@ def continuation_id(node_id: str) -> str:
     return f"{node_id}.c"
 
 
+TREE_FILES = (
+    "contexts.parquet",
+    "members.parquet",
+    "embeddings.parquet",
+    "history.parquet",
+    "nodes.parquet",
+)
+"""The files every stored tree has once its run is bound (written before ``job.json``)."""
+
+
 @dataclass(frozen=True)
 class NodeEmbeddings:
     """phi_c of one node's members from that node's critic, and the child each went to."""
@@ -249,6 +261,16 @@ class TreeStore:
             self.write_tree(first)
 
         resumed = self.run.bind(job, start=start)
+        if resumed:
+            missing = [name for name in TREE_FILES if not self.run.exists(name)]
+            if missing:
+                raise ConfigError(
+                    "--run-dir",
+                    self.uri,
+                    f"is bound to job {job.name!r} but its tree files are missing "
+                    f"({', '.join(missing)}): a partial copy or sync? Restore them or use a "
+                    "new run directory",
+                )
         return OpenedTree(self.read_tree() if resumed else first, resumed)
 
     def write_contexts(self, contexts: ContextSet, job_name: str) -> None:
