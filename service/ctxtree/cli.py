@@ -97,10 +97,12 @@ def _check_train_args(args: argparse.Namespace) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ctxtree.job import load_job
+    from ctxtree.lease import holding
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
-    return _run_job(job, run_dir, args.address)
+    with holding(run_dir, command="ctxtree run", take_over=args.take_over):
+        return _run_job(job, run_dir, args.address)
 
 
 def _run_job(job: JobConfig, run_dir: str, address: str | None) -> int:
@@ -145,9 +147,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
         raise ConfigError("--out", args.out, "exists and is not a directory")
+    from ctxtree.lease import holding
+
     _check_run_dir(args.run_dir)
+    # a report written into the run directory is a writer there; elsewhere it only reads
+    lease = holding(args.run_dir, command="ctxtree report") if args.out is None else None
     try:
-        index = write_report(args.run_dir, out=args.out)
+        with lease or contextlib.nullcontext():
+            index = write_report(args.run_dir, out=args.out)
     except ConfigError:
         raise
     except (FileNotFoundError, ValueError) as err:
@@ -228,6 +235,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_set(p)
     p.add_argument("--run-dir", help="run directory or URI (default: runs/<job name>)")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
+    p.add_argument(
+        "--take-over",
+        action="store_true",
+        help="take the run directory's lease from a writer that still holds it",
+    )
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("report", help="write a run's report (tables, plots, index.html)")
     p.add_argument("run_dir", help="run directory (an experiment or a single tree)")

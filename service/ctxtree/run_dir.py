@@ -32,6 +32,8 @@ SCHEMA_VERSION = "1"
 CORRUPT = (pa.ArrowException, json.JSONDecodeError, UnicodeDecodeError)
 """What reading a truncated, byte-flipped or foreign stored file raises (with OSError)."""
 JOB_FILE = "job.json"
+LEASE_FILE = "lease.json"
+"""The writer's lease (:mod:`ctxtree.lease`), taken before anything else is written."""
 PROVENANCE_FILE = "provenance.json"
 """Where the run ran (:func:`ctxtree.provenance.environment`), written just before job.json."""
 CELLS = "cells"
@@ -47,6 +49,7 @@ STARTUP_FILES = frozenset(
         "embeddings.parquet",
         "history.parquet",
         PROVENANCE_FILE,
+        LEASE_FILE,
     }
 )
 # Fault injection for tests and drills: SIGKILL this process right after it writes this file.
@@ -214,7 +217,9 @@ class RunDir:
         """
         if self.check_job(job):
             return True
-        for name in self.entries():  # what an interrupted start left
+        for name in self.entries():  # what an interrupted start left (not the lease)
+            if name == LEASE_FILE:
+                continue
             self.fs.delete_file(self.path(name))
         start()
         self.write_json(PROVENANCE_FILE, environment())

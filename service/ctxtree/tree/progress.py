@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from typing import Any
 
 from ray.tune import Callback
 
-
-def log(message: str) -> None:
-    """Progress goes to stderr (results go to stdout)."""
-    print(f"[ctxtree {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+from ctxtree.console import log
 
 
 class TrialProgress(Callback):
