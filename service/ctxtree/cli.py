@@ -96,13 +96,24 @@ def _check_train_args(args: argparse.Namespace) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from ctxtree.interrupts import Interrupted, catching
     from ctxtree.job import load_job
     from ctxtree.lease import holding
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
-    with holding(run_dir, command="ctxtree run", take_over=args.take_over):
-        return _run_job(job, run_dir, args.address)
+    try:
+        with catching(), holding(run_dir, command="ctxtree run", take_over=args.take_over):
+            return _run_job(job, run_dir, args.address)
+    except Interrupted as stop:
+        from ctxtree.run_status import trained_nodes
+
+        print(
+            f"ctxtree: interrupted ({stop}) after {trained_nodes(run_dir)} nodes; resume with: "
+            f"ctxtree run {args.job} --run-dir {run_dir}",
+            file=sys.stderr,
+        )
+        return stop.exit_code
 
 
 def _run_job(job: JobConfig, run_dir: str, address: str | None) -> int:

@@ -11,6 +11,8 @@ import contextlib
 import os
 from collections.abc import Iterator
 
+from ctxtree.interrupts import rearm
+
 LOCAL_CPUS = 2
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -47,6 +49,7 @@ def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
     runtime_env = {"env_vars": WORKER_ENV}
     if address:
         ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        rearm()  # ray.init replaced the SIGTERM handler
         return address
     with _loopback_only():
         ray.init(
@@ -58,6 +61,7 @@ def start_ray(address: str | None = None, *, num_cpus: int = LOCAL_CPUS) -> str:
             runtime_env=runtime_env,
             log_to_driver=False,
         )
+    rearm()  # ray.init replaced the SIGTERM handler
     return "local"
 
 

@@ -176,3 +176,13 @@ def render_rows(run_dir: str, rows: list[NodeReport], *, as_json: bool) -> str:
         + f"; {sum(r.env_steps for r in rows)} env steps so far"
     )
     return "\n".join(lines)
+
+
+def trained_nodes(run_dir: str) -> int:
+    """How many policies a run (a tree, or every cell of an experiment) has trained so far."""
+    run = RunDir(run_dir)
+    if not run.exists(JOB_FILE):
+        return 0
+    tree = TreeStore(run).has_tree()
+    reports = run_status(run_dir) if tree else experiment_status(run_dir)
+    return sum(r.status in ("done", "pruned") for r in reports)

@@ -29,6 +29,7 @@ from ctxtree.config import JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
+from ctxtree.interrupts import tune_running
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
@@ -95,7 +96,7 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
     grower = TreeGrower(job=job, store=store, contexts=contexts, state=state)
     grower.advance()  # what a killed run left undone: judgements, expansions
     if not tree_finished(state, prune=job.tree.prune):
-        with growing(grower), _pending_trials():
+        with growing(grower), _pending_trials(), tune_running():
             _tree_tuner(job, store, contexts).fit()  # train, and grow as trials end
     if not tree_finished(state, prune=job.tree.prune):
         pending = ", ".join(n.node_id for n in state.pending()) or "none"

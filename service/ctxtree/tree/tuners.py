@@ -12,6 +12,7 @@ from ray.tune import Callback, Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.interrupts import tune_running
 from ctxtree.run_dir import RunDir, location_of
 from ctxtree.tree.progress import TrialProgress, log
 from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
@@ -137,7 +138,8 @@ def train_policies(
         + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in nodes)
     )
     tuner = policies_tuner(job=job, store=store, contexts=contexts, nodes=nodes, plans=plans)
-    results = tuner.fit()
+    with tune_running():
+        results = tuner.fit()
     by_node = {(results[i].config or {}).get("node_id"): results[i] for i in range(len(results))}
     for node in nodes:
         result = by_node.get(node.node_id)
