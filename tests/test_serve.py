@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
+import signal
+import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -81,7 +85,10 @@ def test_act_uses_each_rows_leaf_policy(run_dir):
         (b'{"obs": [[1, 2]], "context": [[1, 2]]}', 422, "shape"),
         (b'{"obs": [[1, 2, NaN]], "context": [[1, 2]]}', 422, "NaN"),
         (b'{"obs": [[1, 2, 3]], "context": [[1, 2], [3, 4]]}', 422, "1 observations but 2"),
-        (b'{"obs": [["a", 2, 3]], "context": [[1, 2]]}', 422, "numeric"),
+        (b'{"obs": [["a", 2, 3]], "context": [[1, 2]]}', 422, "numbers"),
+        (b'{"obs": [[true, true, true]], "context": [[1, 2]]}', 422, "no booleans"),
+        (b'{"obs": [[1, 2, 3]], "context": [[1, null]]}', 422, "numbers"),
+        (b'{"obs": ' + b"[" * 100_000 + b"]" * 100_000 + b', "context": [[1, 2]]}', 400, "nests"),
         (json.dumps({"obs": [[0, 0, 0]] * 9, "context": [[0, 0]] * 9}).encode(), 413, "limit"),
     ],
 )
@@ -118,6 +125,42 @@ def test_http_endpoint_matches_the_python_api(run_dir):
         answered = sum(post_json(base + "/act", one)[0] == 200 for _ in range(1000))
         assert answered == 1000
         assert proc.poll() is None  # still serving after the bad payloads and the load
+        port = int(base.rsplit(":", 1)[1])
+        took, status = _oversized(port, declared=200 * 1024 * 1024)
+        assert status == 413 and took < 1.0, (status, took)  # refused before it is read
+        took, status = _oversized(port, declared=None)  # chunked, no Content-Length
+        assert status == 413 and took < 5.0, (status, took)
+        assert post_json(base + "/act", one)[0] == 200  # still serving
+
+
+def _oversized(port: int, *, declared: int | None) -> tuple[float, int]:
+    """POST /act with a body of ``declared`` bytes (only its first MiB sent), or a chunked
+    body of 32 MiB; seconds to the answer and its status."""
+    start = time.time()
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        if declared is not None:
+            head = f"POST /act HTTP/1.1\r\nHost: x\r\nContent-Length: {declared}\r\n\r\n"
+            sock.sendall(head.encode() + b"[" * 1024 * 1024)
+        else:
+            head = "POST /act HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n"
+            sock.sendall(head.encode())
+            chunk = b"[" * 1024 * 1024
+            with contextlib.suppress(OSError):  # the server may close once it has refused
+                for _ in range(32):
+                    sock.sendall(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+                sock.sendall(b"0\r\n\r\n")
+        answer = sock.recv(4096).decode(errors="replace")
+    return time.time() - start, int(answer.split()[1])
+
+
+def test_ctrl_c_stops_the_server_within_5_s_without_error_lines(run_dir):
+    with serving(run_dir) as (_, proc, _):
+        start = time.time()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        took = time.time() - start
+    assert proc.returncode == 0 and took < 5.0, (took, err[-2000:])
+    assert not [line for line in err.splitlines() if "rror" in line], err[-2000:]
 
 
 def test_a_copied_run_serves_from_the_copy_and_a_deleted_checkpoint_is_refused(

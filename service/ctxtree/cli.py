@@ -201,7 +201,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from ctxtree.serving.app import serve_forever
+    from ctxtree.serving.app import ServeOptions, serve_forever
     from ctxtree.tree.composite import CompositePolicy
 
     _check_run_dir(args.run_dir, tree=True)  # refuse an unfinished tree before Ray starts
@@ -211,9 +211,18 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         raise
     except ValueError as err:
         raise ConfigError("run_dir", args.run_dir, str(err)) from None
-    serve_forever(
-        args.run_dir, host=args.host, port=args.port, address=args.address, max_batch=args.max_batch
+    if args.max_body_mb <= 0 or args.request_timeout <= 0:
+        bad = "--max-body-mb" if args.max_body_mb <= 0 else "--request-timeout"
+        raise ConfigError(bad, getattr(args, bad[2:].replace("-", "_")), "must be above 0")
+    options = ServeOptions(
+        host=args.host,
+        port=args.port,
+        address=args.address,
+        max_batch=args.max_batch,
+        max_body_bytes=int(args.max_body_mb * 1024 * 1024),
+        request_timeout_s=args.request_timeout,
     )
+    serve_forever(args.run_dir, options)
     return EXIT_OK
 
 
@@ -277,6 +286,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000)
     p.add_argument("--max-batch", type=int, default=4096, help="largest batch per request")
+    p.add_argument(
+        "--max-body-mb", type=float, default=16.0, help="largest request body (413 above it)"
+    )
+    p.add_argument(
+        "--request-timeout", type=float, default=30.0, help="seconds per request (Ray Serve)"
+    )
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_serve)
     return parser

@@ -4,8 +4,12 @@
                 -> {"actions": [...], "leaves": ["0.1", ...]}
     GET  /tree  -> {"nodes": [...], "leaves": [...], "obs_shape": [...], "context_dim": d}
 
-Bound to 127.0.0.1 by default. Bad payloads (not JSON, missing fields, wrong shapes,
-non-finite numbers, batches over the limit) get a 4xx answer with a message, never a crash.
+Bound to 127.0.0.1 by default. Bad payloads get a 4xx answer with a message, never a crash
+or a 500: a body over ``max_body_bytes`` is answered 413 from its ``Content-Length`` before
+it is read (a chunked body is read only up to the limit); JSON that does not parse, or nests
+too deeply for the parser, 400; booleans, strings, non-finite numbers and wrong shapes 422
+(as the job schema refuses them); batches over the limit 413. Every request has a timeout
+(Ray Serve's ``request_timeout_s``).
 """
 
 from __future__ import annotations
@@ -18,6 +22,9 @@ from typing import Any
 import numpy as np
 
 MAX_BATCH = 4096
+MAX_BODY_BYTES = 16 * 1024 * 1024
+"""Default body limit: a 4096-row batch of a few dozen numbers per row fits many times."""
+REQUEST_TIMEOUT_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -28,11 +35,25 @@ class PayloadError(Exception):
     message: str
 
 
+def _numbers_only(value: Any, depth: int) -> bool:
+    """Nested lists ``depth`` deep whose leaves are JSON numbers (not booleans or strings)."""
+    if depth == 0:
+        return type(value) in (int, float)
+    return isinstance(value, list) and all(_numbers_only(v, depth - 1) for v in value)
+
+
 def _matrix(body: dict, key: str, width: tuple[int, ...], limit: int) -> np.ndarray:
     if key not in body:
         raise PayloadError(400, f"missing field {key!r}")
+    value = body[key]
+    if isinstance(value, list) and len(value) > limit:
+        raise PayloadError(413, f"batch of {len(value)} exceeds the limit of {limit}")
+    if not _numbers_only(value, 1 + len(width)):
+        raise PayloadError(
+            422, f"{key!r} must be a list of rows of numbers (no booleans, strings or nulls)"
+        )
     try:
-        arr = np.asarray(body[key], dtype=np.float64)
+        arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise PayloadError(422, f"{key!r} must be a list of numeric rows") from None
     if arr.ndim != 1 + len(width) or tuple(arr.shape[1:]) != width:
@@ -57,6 +78,8 @@ def parse_act_payload(
         body = json.loads(raw, parse_constant=lambda c: math.nan)
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise PayloadError(400, "body is not valid JSON") from None
+    except RecursionError:
+        raise PayloadError(400, "body nests too deeply to be an act request") from None
     if not isinstance(body, dict):
         raise PayloadError(400, "body must be a JSON object with 'obs' and 'context'")
     obs = _matrix(body, "obs", obs_shape, max_batch)
@@ -90,7 +113,29 @@ def tree_summary(policy: Any) -> dict[str, Any]:
     }
 
 
-def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
+async def read_body(request: Any, limit: int) -> bytes:
+    """The request body, refused (413) from ``Content-Length`` before it is read, or as soon
+    as a body without one (chunked) grows past ``limit``."""
+    declared = request.headers.get("content-length")
+    if declared is not None:
+        try:
+            size = int(declared)
+        except ValueError:
+            raise PayloadError(400, f"Content-Length {declared!r} is not a number") from None
+        if size > limit:
+            raise PayloadError(413, f"body of {size} bytes exceeds the limit of {limit}")
+    chunks, total = [], 0
+    async for chunk in request.stream():
+        total += len(chunk)
+        if total > limit:
+            raise PayloadError(413, f"body exceeds the limit of {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def build_app(
+    run_dir: str, *, max_batch: int = MAX_BATCH, max_body_bytes: int = MAX_BODY_BYTES
+) -> Any:
     """The Ray Serve application serving ``run_dir``'s composite policy."""
     from ray import serve
     from starlette.requests import Request
@@ -116,7 +161,7 @@ def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
                 return JSONResponse({"error": "use POST /act"}, 405)
             try:
                 obs, context = parse_act_payload(
-                    await request.body(),
+                    await read_body(request, max_body_bytes),
                     obs_shape=self.policy.obs_shape,
                     context_dim=self.policy.context_dim,
                     max_batch=max_batch,
@@ -131,25 +176,55 @@ def build_app(run_dir: str, *, max_batch: int = MAX_BATCH) -> Any:
     return CompositeServer.bind()  # type: ignore[attr-defined]  # added by @serve.deployment
 
 
-def serve_forever(
-    run_dir: str, *, host: str, port: int, address: str | None, max_batch: int = MAX_BATCH
-) -> None:
-    """Start Ray (or join ``address``), deploy the server and block until interrupted."""
+@dataclass(frozen=True)
+class ServeOptions:
+    """How ``ctxtree serve`` serves a run."""
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    address: str | None = None
+    max_batch: int = MAX_BATCH
+    max_body_bytes: int = MAX_BODY_BYTES
+    request_timeout_s: float = REQUEST_TIMEOUT_S
+
+
+def serve_forever(run_dir: str, options: ServeOptions) -> None:
+    """Start Ray (or join ``options.address``), deploy the server, block until SIGINT or
+    SIGTERM, then stop: the local Ray this started goes down with it (seconds, no Serve
+    shutdown handshake); on a joined cluster only this application is deleted."""
     import signal
     import sys
     import threading
 
+    import ray
     from ray import serve
 
     from ctxtree.ray_session import start_ray
 
-    start_ray(address)
-    serve.start(http_options={"host": host, "port": port})
-    serve.run(build_app(run_dir, max_batch=max_batch), name="ctxtree", route_prefix="/")
-    print(f"serving {run_dir} at http://{host}:{port} (POST /act, GET /tree)", flush=True)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+
+    def arm() -> None:  # before Ray starts (a signal then waits for the deploy), and after
+        for sig in (signal.SIGINT, signal.SIGTERM):  # ray.init, which replaces SIGTERM's
+            signal.signal(sig, lambda *_: stop.set())
+
+    arm()
+    joined = start_ray(options.address) != "local"
+    arm()
+    serve.start(
+        http_options={
+            "host": options.host,
+            "port": options.port,
+            "request_timeout_s": options.request_timeout_s,
+        }
+    )
+    app = build_app(run_dir, max_batch=options.max_batch, max_body_bytes=options.max_body_bytes)
+    serve.run(app, name="ctxtree", route_prefix="/")
+    print(
+        f"serving {run_dir} at http://{options.host}:{options.port} (POST /act, GET /tree)",
+        flush=True,
+    )
     stop.wait()
     print("shutting down", file=sys.stderr, flush=True)
-    serve.shutdown()
+    if joined:
+        serve.delete("ctxtree")
+    ray.shutdown()
