@@ -1,10 +1,15 @@
-"""Serving: requests/s and p50/p99 latency of POST /act (batch 1 and 256) vs in-process act.
+"""Serving: requests/s and p50/p99 latency of POST /act, one sequential client (batch 1 and
+256) and concurrent clients from a separate process (16 clients, batch 1 and 64), against
+in-process act.
 
 Trains the Figure 2 toy tree into a temporary run directory (or uses --run-dir), starts
-`ctxtree serve` on a free 127.0.0.1 port, and sends a bounded number of sequential requests
-from one client; the same batches then go through CompositePolicy.act in this process.
+`ctxtree serve` on a free 127.0.0.1 port, sends a bounded number of sequential requests
+from one client, then runs the load of ``--clients`` keep-alive clients for ``--seconds``
+in another process (``--client`` mode of this script); the same batches then go through
+CompositePolicy.act in this process. Target: 16 clients, batch 64, p99 under 100 ms.
 
-    python bench/serve.py [--requests 500] [--run-dir DIR]
+    python bench/serve.py [--requests 500] [--clients 16] [--seconds 10] [--run-dir DIR]
+    python bench/serve.py --smoke   # seconds of each, no result written
 """
 
 from __future__ import annotations
@@ -73,6 +78,75 @@ def _http(url: str, body: bytes, count: int) -> list[float]:
     return out
 
 
+def _client_load(url: str, *, clients: int, batch: int, seconds: float) -> None:
+    """``--client`` mode: ``clients`` threads, each with one keep-alive connection, POST the
+    same batch for ``seconds``; prints the latencies as JSON (run in its own process)."""
+    import http.client
+    import threading
+    from urllib.parse import urlparse
+
+    where = urlparse(url)
+    body = json.dumps(_batch(batch, np.random.default_rng(batch))).encode()
+    latencies: list[list[float]] = [[] for _ in range(clients)]
+    errors = [0] * clients
+    deadline = time.perf_counter() + seconds
+
+    def run(i: int) -> None:
+        conn = http.client.HTTPConnection(where.hostname, where.port, timeout=30)
+        while time.perf_counter() < deadline:
+            start = time.perf_counter()
+            conn.request("POST", "/act", body, {"Content-Type": "application/json"})
+            resp = conn.getresponse()
+            resp.read()
+            if resp.status != 200:
+                errors[i] += 1
+            latencies[i].append(time.perf_counter() - start)
+        conn.close()
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(clients)]
+    began = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    wall = time.perf_counter() - began
+    flat = [x for per in latencies for x in per]
+    print(json.dumps({"latencies": flat, "wall_s": wall, "errors": sum(errors)}))
+
+
+def _concurrent(base: str, *, clients: int, batch: int, seconds: float) -> dict[str, float]:
+    """The load of ``clients`` clients from a separate process: throughput, p50, p99."""
+    out = subprocess.run(
+        [
+            sys.executable,
+            __file__,
+            "--client",
+            base,
+            "--clients",
+            str(clients),
+            "--batch",
+            str(batch),
+            "--seconds",
+            str(seconds),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=seconds + 120,
+    )
+    data = json.loads(out.stdout.strip().splitlines()[-1])
+    ms = sorted(x * 1000 for x in data["latencies"])
+    return {
+        "clients": clients,
+        "batch": batch,
+        "requests": len(ms),
+        "errors": data["errors"],
+        "requests_per_s": round(len(ms) / data["wall_s"], 1),
+        "p50_ms": round(statistics.median(ms), 3),
+        "p99_ms": round(ms[min(len(ms) - 1, int(0.99 * len(ms)))], 3),
+    }
+
+
 def _serve(run: Path) -> tuple[subprocess.Popen, str]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -96,8 +170,18 @@ def _serve(run: Path) -> tuple[subprocess.Popen, str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--requests", type=int, default=500)
+    parser.add_argument("--clients", type=int, default=16)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--batch", type=int, default=64, help="--client mode's batch")
+    parser.add_argument("--client", metavar="URL", help="run one load process against URL")
+    parser.add_argument("--smoke", action="store_true", help="seconds; no result written")
     parser.add_argument("--run-dir")
     args = parser.parse_args()
+    if args.client:
+        _client_load(args.client, clients=args.clients, batch=args.batch, seconds=args.seconds)
+        return
+    if args.smoke:
+        args.requests, args.seconds, args.clients = 20, 1.0, 4
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(args.run_dir) if args.run_dir else _train(Path(tmp))
@@ -117,23 +201,30 @@ def main() -> None:
                     policy.act(obs, ctx)
                     local.append(time.perf_counter() - start)
                 details[f"in_process_batch_{size}"] = _stats(local)
+            for size in (1, 64):
+                details[f"concurrent_{args.clients}_batch_{size}"] = _concurrent(
+                    base, clients=args.clients, batch=size, seconds=args.seconds
+                )
         finally:
             os.killpg(proc.pid, signal.SIGTERM)
             proc.wait(timeout=60)
     for key, row in details.items():
         print(
-            f"{key:<22} {row['requests_per_s']:>9.1f} req/s  p50 {row['p50_ms']:7.2f} ms  "
+            f"{key:<26} {row['requests_per_s']:>9.1f} req/s  p50 {row['p50_ms']:7.2f} ms  "
             f"p99 {row['p99_ms']:7.2f} ms"
         )
-    head = details["http_batch_1"]
+    if args.smoke:
+        return
+    head = details[f"concurrent_{args.clients}_batch_64"]
     path = write_result(
         name="serve",
-        metric="POST /act requests/s, batch 1, one sequential client on 127.0.0.1",
-        value=head["requests_per_s"],
-        unit="requests/s",
-        target="recorded (no target set)",
-        passed=True,
-        details={"requests": args.requests, **details},
+        metric=f"POST /act p99 latency, {args.clients} concurrent clients, batch 64 (a separate "
+        "client process, 127.0.0.1)",
+        value=head["p99_ms"],
+        unit="ms",
+        target="< 100 ms at 16 clients, batch 64, on 2 CPUs",
+        passed=head["p99_ms"] < 100 and args.clients >= 16,
+        details={"requests": args.requests, "seconds": args.seconds, **details},
     )
     print(f"wrote {path}")
 

@@ -211,9 +211,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         raise
     except ValueError as err:
         raise ConfigError("run_dir", args.run_dir, str(err)) from None
-    if args.max_body_mb <= 0 or args.request_timeout <= 0:
-        bad = "--max-body-mb" if args.max_body_mb <= 0 else "--request-timeout"
-        raise ConfigError(bad, getattr(args, bad[2:].replace("-", "_")), "must be above 0")
+    for flag, value in (
+        ("--max-body-mb", args.max_body_mb),
+        ("--request-timeout", args.request_timeout),
+        ("--replicas", args.replicas),
+    ):
+        if value <= 0:
+            raise ConfigError(flag, value, "must be above 0")
     options = ServeOptions(
         host=args.host,
         port=args.port,
@@ -221,6 +225,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         max_batch=args.max_batch,
         max_body_bytes=int(args.max_body_mb * 1024 * 1024),
         request_timeout_s=args.request_timeout,
+        replicas=args.replicas,
     )
     serve_forever(args.run_dir, options)
     return EXIT_OK
@@ -292,6 +297,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--request-timeout", type=float, default=30.0, help="seconds per request (Ray Serve)"
     )
+    p.add_argument("--replicas", type=int, default=1, help="server processes (Ray Serve)")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_serve)
     return parser

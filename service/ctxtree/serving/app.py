@@ -134,14 +134,18 @@ async def read_body(request: Any, limit: int) -> bytes:
 
 
 def build_app(
-    run_dir: str, *, max_batch: int = MAX_BATCH, max_body_bytes: int = MAX_BODY_BYTES
+    run_dir: str,
+    *,
+    max_batch: int = MAX_BATCH,
+    max_body_bytes: int = MAX_BODY_BYTES,
+    replicas: int = 1,
 ) -> Any:
     """The Ray Serve application serving ``run_dir``'s composite policy."""
     from ray import serve
     from starlette.requests import Request
     from starlette.responses import JSONResponse
 
-    @serve.deployment(ray_actor_options={"num_cpus": 0})
+    @serve.deployment(ray_actor_options={"num_cpus": 0}, max_ongoing_requests=64)
     class CompositeServer:
         def __init__(self) -> None:
             from ctxtree.tree.composite import CompositePolicy
@@ -168,12 +172,26 @@ def build_app(
                 )
             except PayloadError as err:
                 return JSONResponse({"error": err.message}, err.status)
-            result = self.policy.act_with_leaves(obs, context)
-            return JSONResponse(
-                {"actions": result.actions.tolist(), "leaves": [str(x) for x in result.leaves]}
-            )
+            actions, leaves = await self.act((obs, context))
+            return JSONResponse({"actions": actions, "leaves": leaves})
 
-    return CompositeServer.bind()  # type: ignore[attr-defined]  # added by @serve.deployment
+        @serve.batch(max_batch_size=32, batch_wait_timeout_s=0.001)
+        async def act(self, requests: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple]:
+            """Requests that arrive together act as one batch (one routing, one forward
+            per leaf), then each gets its own rows back."""
+            result = self.policy.act_with_leaves(
+                np.concatenate([o for o, _ in requests]), np.concatenate([c for _, c in requests])
+            )
+            actions, leaves = result.actions.tolist(), [str(x) for x in result.leaves]
+            out, start = [], 0
+            for obs, _ in requests:
+                end = start + len(obs)
+                out.append((actions[start:end], leaves[start:end]))
+                start = end
+            return out
+
+    deployment = CompositeServer.options(num_replicas=replicas)  # type: ignore[attr-defined]
+    return deployment.bind()
 
 
 @dataclass(frozen=True)
@@ -186,6 +204,8 @@ class ServeOptions:
     max_batch: int = MAX_BATCH
     max_body_bytes: int = MAX_BODY_BYTES
     request_timeout_s: float = REQUEST_TIMEOUT_S
+    replicas: int = 1
+    """Server processes; one measured as well as two on 2 CPUs (bench/serve.py)."""
 
 
 def serve_forever(run_dir: str, options: ServeOptions) -> None:
@@ -217,7 +237,12 @@ def serve_forever(run_dir: str, options: ServeOptions) -> None:
             "request_timeout_s": options.request_timeout_s,
         }
     )
-    app = build_app(run_dir, max_batch=options.max_batch, max_body_bytes=options.max_body_bytes)
+    app = build_app(
+        run_dir,
+        max_batch=options.max_batch,
+        max_body_bytes=options.max_body_bytes,
+        replicas=options.replicas,
+    )
     serve.run(app, name="ctxtree", route_prefix="/")
     print(
         f"serving {run_dir} at http://{options.host}:{options.port} (POST /act, GET /tree)",
