@@ -50,6 +50,7 @@ STARTUP_FILES = frozenset(
         "history.parquet",
         PROVENANCE_FILE,
         LEASE_FILE,
+        "manifest.json",
     }
 )
 # Fault injection for tests and drills: SIGKILL this process right after it writes this file.

@@ -180,6 +180,7 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
     bad = [n.node_id for n in nodes if n.status != NodeStatus.DONE]
     if not nodes or bad:
         raise ValueError(f"{run_dir}: {method} is not trained (nodes not done: {bad})")
+    store.verify(state, nodes)
     train = store.read_contexts()
     return MethodPolicy(
         name=method,

@@ -90,6 +90,8 @@ class CompositePolicy:
         Raises:
             ValueError: when the run holds unfinished or failed nodes, or a node's
                 checkpoint is missing.
+            ConfigError: a checkpoint that differs from its recorded digest, or a run whose
+                signature does not match (``CTXTREE_SIGNING_KEY``).
         """
         store = TreeStore(str(run_dir))
         state = store.read_tree()
@@ -106,6 +108,7 @@ class CompositePolicy:
         for node in tree.values():  # leaves act, inner nodes route unseen contexts
             require_checkpoint(node.trained_checkpoint())
             require_checkpoint(acting[node.node_id])
+        store.verify(state, [*tree.values(), *(state.nodes[a] for a in actors)])
         first = load_module(tree[next(iter(tree))].checkpoint)
         return cls(
             nodes=tree,

@@ -28,6 +28,13 @@ import pyarrow as pa
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.integrity import (
+    MANIFEST_FILE,
+    check_signature,
+    manifest_signature,
+    signing_key,
+    verify_checkpoint,
+)
 from ctxtree.run_dir import RunDir
 
 
@@ -101,6 +108,8 @@ class NodeRecord:
     children, of child minus alternative (undone children count 0), with its 95% interval."""
     net_gain_low: float | None = None
     net_gain_high: float | None = None
+    checkpoint_sha256: str | None = None
+    """SHA-256 over the checkpoint's files when it was recorded (ctxtree.integrity)."""
     members: list[int] = field(default_factory=list, repr=False)
 
     def trained_checkpoint(self) -> str:
@@ -149,6 +158,7 @@ NODE_SCHEMA = pa.schema(
         ("net_gain", pa.float64()),
         ("net_gain_low", pa.float64()),
         ("net_gain_high", pa.float64()),
+        ("checkpoint_sha256", pa.string()),
     ]
 )
 MEMBERS_SCHEMA = pa.schema([("node_id", pa.string()), ("context_id", pa.int64())])
@@ -299,6 +309,30 @@ class TreeStore:
         rows["role"] = [str(r) for r in rows["role"]]
         rows["checkpoint"] = [self._stored_location(c) for c in rows["checkpoint"]]
         self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
+        key = signing_key()
+        if key is not None:
+            entries = zip(
+                rows["node_id"], rows["checkpoint"], rows["checkpoint_sha256"], strict=True
+            )
+            self.run.write_json(MANIFEST_FILE, {"hmac_sha256": manifest_signature(entries, key)})
+
+    def verify(self, state: TreeState, nodes: list[NodeRecord]) -> None:
+        """Before loading ``nodes``' checkpoints: the run's signature (with a signing key)
+        and each checkpoint's recorded digest (:mod:`ctxtree.integrity`).
+
+        Raises:
+            ConfigError: one line naming what does not match.
+        """
+        entries = [
+            (n.node_id, self._stored_location(n.checkpoint), n.checkpoint_sha256)
+            for n in state.nodes.values()
+        ]
+        manifest = self.run.read_json(MANIFEST_FILE) if self.run.exists(MANIFEST_FILE) else None
+        check_signature(entries, manifest, run=self.uri)
+        for node in nodes:
+            verify_checkpoint(
+                node.trained_checkpoint(), node.checkpoint_sha256, node_id=node.node_id
+            )
 
     def _stored_location(self, location: str | None) -> str | None:
         """A checkpoint inside the run directory is stored relative to it (so the run can be

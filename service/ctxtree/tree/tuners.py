@@ -12,6 +12,7 @@ from ray.tune import Callback, Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.integrity import checkpoint_digest
 from ctxtree.interrupts import tune_running
 from ctxtree.run_dir import RunDir, location_of
 from ctxtree.tree.progress import TrialProgress, log
@@ -75,6 +76,7 @@ def record_trial(
     earlier = node.wall_s if node.checkpoint is not None else 0.0  # an earlier stage's
     node.status = NodeStatus.DONE
     node.checkpoint = location_of(checkpoint.path, checkpoint.filesystem)
+    node.checkpoint_sha256 = checkpoint_digest(node.checkpoint)
     node.env_steps = int(metrics.get("env_steps", 0)) - node.start_steps
     node.final_return = float(metrics.get("return_mean", float("nan")))
     start, node.trial_end = float(metrics["trial_start"]), float(metrics["now"])
