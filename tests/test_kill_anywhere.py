@@ -1,9 +1,14 @@
-"""Kill it anywhere: a small full comparison (a depth-2 tree, every baseline, both protocols,
-seeds 0-1) SIGKILLed at many points of its run by a seeded schedule, resumed after each.
+"""Kill it anywhere: a small full comparison (a tree, every baseline, both protocols)
+SIGKILLed at many points of its run by a seeded schedule, resumed after each.
 
 After every kill every stored file reads; every resume completes; no node finished before
 a kill is trained again (its stored trial start is unchanged); a finished cell's tables are
-not rewritten; and the final tables have what an uninterrupted run of the same job has.
+not rewritten; and the final tables have what an uninterrupted run of the same job has:
+the same methods and episodes, and the same returns for every method whose policies trained
+without being interrupted (training is seeded end to end, so such a policy is the
+reference's own; one resumed from a mid-trial checkpoint is not). Two tiers: the short one
+(at least 8 kill points, one seed, depth 1) runs in ``make test``; the long one (at least 20,
+two seeds, depth 2) is marked slow.
 """
 
 from __future__ import annotations
@@ -27,17 +32,14 @@ from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 
 from conftest import JOBS, ctxtree_process
 
-pytestmark = pytest.mark.slow
-KILLS = 24
-MIN_KILLS = 20
 STORE_WRITES = ["nodes.parquet", "embeddings.parquet", "episodes.parquet", "methods.parquet"]
 
 
-def _job(tmp_path: Path) -> Path:
+def _job(tmp_path: Path, *, seeds: list[int], depth: int) -> Path:
     data = yaml.safe_load((JOBS / "toy-comparison.yaml").read_text())
     data["training"]["env_steps"] = 3000
-    data["tree"] = {"max_depth": 2, "prune": True}
-    data["experiment"] = {"seeds": [0, 1], "episodes": 40, "n_mc": 10}
+    data["tree"] = {"max_depth": depth, "prune": True}
+    data["experiment"] = {"seeds": seeds, "episodes": 40, "n_mc": 10}
     path = tmp_path / "job.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -99,16 +101,17 @@ def _cell_tables(run_dir: Path) -> dict[str, int]:
 class _Schedule:
     """The seeded kill schedule, shared by the cycles: kill k's time or store write."""
 
-    def __init__(self, ref_wall: float) -> None:
+    def __init__(self, ref_wall: float, *, every: int = 6, kills: int = 24) -> None:
         self.rng = np.random.default_rng(2026)
         self.k = 0
-        self.latest_s = max(10.0, ref_wall / 10)
+        self.every = every
+        self.latest_s = max(10.0, ref_wall / (kills / 2.4))
 
     def kill_once(self, job: Path, run_dir: Path) -> tuple[int, str, str]:
         """One run killed at the schedule's next point: (return code, where, stderr)."""
         k, self.k = self.k, self.k + 1
-        if k % 6 == 5:  # every sixth kill right after one of the store's writes
-            point = STORE_WRITES[(k // 6) % len(STORE_WRITES)]
+        if k % self.every == self.every - 1:  # right after one of the store's writes
+            point = STORE_WRITES[(k // self.every) % len(STORE_WRITES)]
             env = {KILL_AFTER_WRITE_ENV: point}
             proc = _start("run", str(job), "--run-dir", str(run_dir), env=env)
             _, err = proc.communicate(timeout=1800)
@@ -157,9 +160,11 @@ def _kill_cycle(job: Path, run_dir: Path, schedule: _Schedule, kills: int) -> Co
     return phases
 
 
-def _same_tables(run_dir: Path, reference: Path) -> None:
-    """The methods and paired episode keys of an uninterrupted run with the same seeds."""
-    for cell in ("ppo-seed0", "ppo-seed1"):
+def _same_tables(run_dir: Path, reference: Path, cells: list[str]) -> int:
+    """The methods, paired episode keys and (where deterministic) returns of an
+    uninterrupted run with the same seeds; returns how many methods' returns were compared."""
+    compared = 0
+    for cell in cells:
         got = pd.read_parquet(run_dir / "cells" / cell / "episodes.parquet")
         want = pd.read_parquet(reference / "cells" / cell / "episodes.parquet")
         assert sorted(got["method"].unique()) == sorted(want["method"].unique())
@@ -168,25 +173,67 @@ def _same_tables(run_dir: Path, reference: Path) -> None:
         wanted = want[want["protocol"] == "paired"]
         assert len(paired) == len(wanted)
         assert set(map(tuple, paired[key].values)) == set(map(tuple, wanted[key].values))
+        same = _uninterrupted(run_dir / "cells" / cell, reference / "cells" / cell)
+        for method, rows in paired.groupby("method"):
+            part = "algo1" if method == "algo1" else "baselines"
+            if not all((part, p) in same for p in rows["policy"].unique()):
+                continue
+            order = ["split", *key]
+            a = rows.sort_values(order)["return"].to_numpy()
+            b = wanted[wanted["method"] == method].sort_values(order)["return"].to_numpy()
+            assert np.array_equal(a, b), f"{cell} {method}: returns differ from the reference"
+            compared += 1
+    return compared
 
 
-def test_sigkill_anywhere_then_resume(tmp_path):
-    job = _job(tmp_path)
+def _uninterrupted(cell: Path, reference: Path) -> set[tuple[str, str]]:
+    """(part, node id) of the nodes that trained as the reference's did: the same env steps
+    and the same final training return (a trial resumed mid-way differs in both)."""
+    out = set()
+    for part in ("algo1", "baselines"):
+        got = pd.read_parquet(cell / part / "nodes.parquet").set_index("node_id")
+        want = pd.read_parquet(reference / part / "nodes.parquet").set_index("node_id")
+        for node_id in got.index.intersection(want.index):
+            g, w = got.loc[node_id], want.loc[node_id]
+            if g.env_steps == w.env_steps and g.final_return == w.final_return:
+                out.add((part, str(node_id)))
+    return out
+
+
+def _kill_anywhere(tmp_path: Path, *, seeds: list[int], depth: int, kills: int, least: int):
+    job = _job(tmp_path, seeds=seeds, depth=depth)
     reference = tmp_path / "reference"
     start = time.perf_counter()
     ref = _start("run", str(job), "--run-dir", str(reference))
     _, err = ref.communicate(timeout=1800)
     assert ref.returncode == 0, err[-3000:]
-    schedule = _Schedule(time.perf_counter() - start)
+    every = 6 if kills > 12 else 3
+    schedule = _Schedule(time.perf_counter() - start, every=every, kills=kills)
     phases: Counter[str] = Counter()
+    compared = 0
     # A run that finishes before the schedule's last kill (each resume redoes start-up, so
     # how far a run gets between kills varies with the machine) is followed by another one,
-    # from scratch, that the schedule goes on killing: at least MIN_KILLS points in all.
+    # from scratch, that the schedule goes on killing: at least ``least`` points in all.
     runs = 0
-    while sum(phases.values()) < MIN_KILLS and runs < 3:
+    while sum(phases.values()) < least and runs < 3:
         run_dir = tmp_path / f"killed-{runs}"
-        phases += _kill_cycle(job, run_dir, schedule, KILLS - sum(phases.values()))
-        _same_tables(run_dir, reference)
+        phases += _kill_cycle(job, run_dir, schedule, kills - sum(phases.values()))
+        compared += _same_tables(run_dir, reference, [f"ppo-seed{s}" for s in seeds])
         runs += 1
-    print(f"kill points ({sum(phases.values())}, {runs} run(s)): {dict(phases)}")
-    assert sum(phases.values()) >= MIN_KILLS and len(phases) >= 4, phases
+    print(
+        f"kill points ({sum(phases.values())}, {runs} run(s)): {dict(phases)}; "
+        f"{compared} method(s) compared return for return"
+    )
+    assert sum(phases.values()) >= least and len(phases) >= 4, phases
+    assert compared >= 1  # the returns check is not vacuous
+
+
+def test_sigkill_anywhere_then_resume_short(tmp_path):
+    """The CI tier: at least 8 kill points (root, inner nodes, store writes, baselines,
+    evaluation) of a one-seed comparison."""
+    _kill_anywhere(tmp_path, seeds=[0], depth=1, kills=10, least=8)
+
+
+@pytest.mark.slow
+def test_sigkill_anywhere_then_resume(tmp_path):
+    _kill_anywhere(tmp_path, seeds=[0, 1], depth=2, kills=24, least=20)

@@ -99,12 +99,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ctxtree.interrupts import Interrupted, catching
     from ctxtree.job import load_job
     from ctxtree.lease import holding
+    from ctxtree.run_dir import StorageFull, storage_full
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
     try:
         with catching(), holding(run_dir, command="ctxtree run", take_over=args.take_over):
             return _run_job(job, run_dir, args.address)
+    except (StorageFull, OSError) as err:
+        if isinstance(err, OSError) and not storage_full(err):
+            raise
+        print(
+            f"ctxtree: storage full ({err}); what was stored is intact: free space and resume "
+            f"with: ctxtree run {args.job} --run-dir {run_dir}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     except Interrupted as stop:
         from ctxtree.run_status import trained_nodes
 

@@ -13,6 +13,7 @@ interrupted start left (which the next start replaces) or something that is not 
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -55,6 +56,21 @@ STARTUP_FILES = frozenset(
 )
 # Fault injection for tests and drills: SIGKILL this process right after it writes this file.
 KILL_AFTER_WRITE_ENV = "CTXTREE_KILL_AFTER_WRITE"
+FULL = (errno.ENOSPC, errno.EDQUOT)
+FULL_TEXT = ("No space left on device", "Disk quota exceeded", "[Errno 28]")
+
+
+class StorageFull(Exception):
+    """The run's storage is full: what was stored stays intact; free space and rerun."""
+
+
+def storage_full(err: BaseException | str | None) -> bool:
+    """Whether an error (or a trial's error text) says the storage is full."""
+    if err is None:
+        return False
+    if isinstance(err, OSError) and err.errno in FULL:
+        return True
+    return any(t in str(err) for t in FULL_TEXT)
 
 
 def _as_uri(path: str) -> str:

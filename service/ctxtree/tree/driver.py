@@ -31,6 +31,7 @@ from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
 from ctxtree.interrupts import tune_running
 from ctxtree.ray_session import start_ray
+from ctxtree.run_dir import StorageFull, storage_full
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition
@@ -96,8 +97,14 @@ def run_job(job: JobConfig, run_dir: str, *, address: str | None = None) -> RunO
     grower = TreeGrower(job=job, store=store, contexts=contexts, state=state)
     grower.advance()  # what a killed run left undone: judgements, expansions
     if not tree_finished(state, prune=job.tree.prune):
-        with growing(grower), _pending_trials(), tune_running():
-            _tree_tuner(job, store, contexts).fit()  # train, and grow as trials end
+        try:
+            with growing(grower), _pending_trials(), tune_running():
+                _tree_tuner(job, store, contexts).fit()  # train, and grow as trials end
+        except Exception:
+            if grower.storage_error is None:
+                raise  # else Tune failed on the full storage too: StorageFull below
+    if grower.storage_error is not None:
+        raise StorageFull(f"{store.uri}: {grower.storage_error}")
     if not tree_finished(state, prune=job.tree.prune):
         pending = ", ".join(n.node_id for n in state.pending()) or "none"
         raise RuntimeError(f"the tree's Tune experiment ended early (pending: {pending})")
@@ -116,6 +123,8 @@ class TreeGrower:
         self.live: set[str] = set()
         """Nodes with a trial that has not ended (Tune's trials, or one just proposed)."""
         self.judging: dict[str, Judgement] = {}
+        self.storage_error: str | None = None
+        """Set when the run's storage filled up: no new trials; the run stops, resumable."""
 
     def next_node(self) -> str | None:
         """A pending node for Tune to train (largest first), None for now, or FINISHED.
@@ -124,6 +133,8 @@ class TreeGrower:
         a second), not its step callbacks, so judgements are collected here too.
         """
         self.advance()
+        if self.storage_error is not None:
+            return None if self.live else FINISHED
         work = next_work(self.state, prune=self.job.tree.prune, busy=self._busy())
         if work.train:
             node = work.train[0]
@@ -151,6 +162,9 @@ class TreeGrower:
         if node is None or node.status != NodeStatus.PENDING:
             return  # a resumed trial of a node recorded before the kill (it trained nothing)
         error = _trial_error(trial) if failed else None
+        if storage_full(error):  # not the node's fault: it stays pending for the rerun
+            self.storage_error = f"node {node_id}'s trial could not write: storage full"
+            return
         record_trial(
             node, self.state, checkpoint=trial.checkpoint, metrics=trial.last_result, error=error
         )
@@ -173,8 +187,13 @@ class TreeGrower:
         for node in work.expand:
             expand(self.job, self.contexts, node, self.state)  # embed, cluster, decide, fan out
             changed = True
-        if changed:
-            self.store.write_tree(self.state)  # store after every change
+        if changed and self.storage_error is None:
+            try:
+                self.store.write_tree(self.state)  # store after every change
+            except OSError as err:
+                if not storage_full(err):
+                    raise
+                self.storage_error = f"writing the tree: {err}"  # the last write stays
 
     def _busy(self) -> set[str]:
         return self.live | set(self.judging)
@@ -307,12 +326,16 @@ def _pending_trials() -> Iterator[None]:
 
 def _trial_error(trial: Trial) -> str:
     """A failed trial's error: Tune's error file, on the driver (it reaches the run's storage
-    only at Tune's next sync) or else in storage."""
+    only at Tune's next sync) or else in storage; its own failure to read (a file truncated
+    by a full disk) is the error then."""
     local = trial.error_file
-    if local is not None and os.path.exists(local):
-        with open(local) as src:
-            return src.read()
-    return str(trial.get_error() or f"trial {trial.trial_id} failed (no error file)")
+    try:
+        if local is not None and os.path.exists(local):
+            with open(local) as src:
+                return src.read()
+        return str(trial.get_error() or f"trial {trial.trial_id} failed (no error file)")
+    except Exception as err:
+        return f"trial {trial.trial_id} failed; its error could not be read ({err!r})"
 
 
 def _record_decision(node: NodeRecord, decision: SplitDecision) -> None:

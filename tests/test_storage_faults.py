@@ -1,0 +1,59 @@
+"""Storage faults with real parts: the disk fills up during a run (a small tmpfs, as root in
+CI) -> one ctxtree line, exit 2, every stored file intact; the rerun after space returns
+finishes the tree without retraining what was stored."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from conftest import JOBS, ctxtree_process
+
+pytestmark = pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root (CI is)")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    # the start and the root's trial fit (~0.5 MB), the children's checkpoints do not
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=900k", "tmpfs", str(mount)], check=True)
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_disk, tmp_path):
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = 4000
+    data["tree"] = {"max_depth": 1, "prune": False}
+    data["clustering"] = {"k": 2}
+    job = tmp_path / "toy.yaml"
+    job.write_text(yaml.safe_dump(data))
+    run_dir = small_disk / "run"
+    first = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
+    _, err = first.communicate(timeout=900)
+    assert first.returncode == 2, err[-3000:]
+    ours = [line for line in err.splitlines() if line.startswith("ctxtree:")]
+    assert len(ours) == 1 and "storage full" in ours[0]
+    assert f"resume with: ctxtree run {job} --run-dir {run_dir}" in ours[0]
+    for path in run_dir.glob("*.parquet"):
+        pq.read_table(path)  # every stored file reads
+    stored = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert stored.loc["0", "status"] == "done" and "pending" in set(stored.status)
+    assert "failed" not in set(stored.status)  # a full disk is not the nodes' fault
+
+    subprocess.run(["mount", "-o", "remount,size=64m", str(small_disk)], check=True)
+    again = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
+    _, err = again.communicate(timeout=900)
+    assert again.returncode == 0, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
+    assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained
+    assert "node 0: training" not in err
