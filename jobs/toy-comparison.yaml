@@ -36,5 +36,6 @@ tree:
   prune: false
 experiment:
   seeds: [0]
+  generalisation: true  # interpolation and extrapolation sets too (CARL's protocol)
   episodes: 200
   n_mc: 100

@@ -126,7 +126,7 @@ def test_budgets_fair_base_gets_the_trees_total(experiment):
 def test_report_renders_tables_plots_and_index(experiment):
     run_dir, _ = experiment
     report = run_dir / "report"
-    for split in ("train", "held_out"):
+    for split in ("train", "held_out", "interpolation", "extrapolation"):
         res = _results(run_dir, split)
         assert list(res.index) == ALL_METHODS
         assert res[["value", "se", "paper_value", "paper_se"]].notna().all().all()

@@ -45,6 +45,8 @@ STARTUP_FILES = frozenset(
     {
         "contexts.parquet",
         "held_out.parquet",
+        "interpolation.parquet",
+        "extrapolation.parquet",
         "nodes.parquet",
         "members.parquet",
         "embeddings.parquet",

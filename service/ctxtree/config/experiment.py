@@ -43,6 +43,12 @@ class ExperimentConfig(StrictSection):
     """Also evaluate on a fresh context sample from the same distribution (unseen contexts)."""
     held_out_seed: Seed | None = None
     """Sampler seed of the held-out contexts; None: contexts.seed + 1."""
+    generalisation: bool = False
+    """Also evaluate on interpolation and extrapolation sets (CARL's protocol: inside and
+    outside each group's training range of every feature; ctxtree.experiments.generalisation)."""
+    extrapolation_margin: float = Field(default=0.25, gt=0, le=10)
+    """How far outside its group's training range an extrapolation feature goes, at most,
+    as a share of the range's width."""
     eval_seed: Seed = 12345
     """Seed of the evaluation episode sets (context draws and initial states)."""
     baseline_architecture: list[Architecture] = Field(

@@ -49,8 +49,12 @@ class TreeConfig(StrictSection):
     """J: nodes at this depth never split (0: root only)."""
     min_cluster_size: Count = 5
     """A partition with a smaller child is not used."""
-    init: Literal["scratch", "parent"] = "scratch"
-    """Children start from scratch (the paper) or from their parent's weights."""
+    init: Literal["scratch", "parent", "continue"] = "scratch"
+    """Children start from scratch (the paper), from their parent's weights with their own
+    context and state statistics ("parent"), or as their parent continued ("continue": the
+    parent's whole algorithm restored - weights, statistics, optimiser - so a child starts
+    as the parent's policy and specialises on its own contexts, the same start as the
+    continuation it is judged against)."""
     env_steps: Steps | None = None
     """Per-node budget; None uses training.env_steps."""
     budget: Literal["equal", "proportional"] = "equal"

@@ -146,7 +146,7 @@ def sample_features(cfg: ContextsConfig) -> np.ndarray:
     return out
 
 
-def _simulator_params(cfg: ContextsConfig, values: np.ndarray) -> dict[str, np.ndarray]:
+def simulator_params(cfg: ContextsConfig, values: np.ndarray) -> dict[str, np.ndarray]:
     """Simulator parameter values per context from effective features, transformations, fixed."""
     column = {f.name: values[:, j] for j, f in enumerate(cfg.features)}
     params: dict[str, np.ndarray] = {}
@@ -154,12 +154,12 @@ def _simulator_params(cfg: ContextsConfig, values: np.ndarray) -> dict[str, np.n
         if feature.target is not None:
             params[feature.target] = column[feature.name].copy()
     for t in cfg.transformations:
-        combo = np.full(cfg.n, t.bias, dtype=np.float64)
+        combo = np.full(len(values), t.bias, dtype=np.float64)
         for name, coef in t.terms.items():
             combo += coef * column[name]
         params[t.param] = combo
     for name, value in cfg.fixed.items():
-        params[name] = np.full(cfg.n, value, dtype=np.float64)
+        params[name] = np.full(len(values), value, dtype=np.float64)
     return params
 
 
@@ -180,7 +180,7 @@ def sample_contexts(cfg: ContextsConfig) -> ContextSet:
         ids=np.arange(cfg.n, dtype=np.int64),
         feature_names=tuple(f.name for f in cfg.features),
         observed=values.astype(np.float32),
-        params=_simulator_params(cfg, values),
+        params=simulator_params(cfg, values),
         groups=_groups(cfg),
     )
 
@@ -273,7 +273,7 @@ def _check_values(job: JobConfig) -> None:
     cfg = job.contexts
     allowed = FAMILY_PARAMETERS[job.env.family]
     values = _check_draws(cfg)
-    params = _simulator_params(cfg, values)
+    params = simulator_params(cfg, values)
     origin = {f.target: f"contexts.features[{i}]" for i, f in enumerate(cfg.features) if f.target}
     origin.update(
         {t.param: f"contexts.transformations[{i}]" for i, t in enumerate(cfg.transformations)}

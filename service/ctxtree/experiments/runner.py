@@ -4,7 +4,8 @@ Each (algorithm, seed) pair is a *cell*: Algorithm 1's tree, then the baselines 
 one Tuner (base_fair gets the tree's total env steps), then both evaluation protocols, one Ray
 task per method. An experiment run directory holds:
 
-- ``job.json``, ``contexts.parquet`` (and ``held_out.parquet``): the job and its contexts;
+- ``job.json``, ``contexts.parquet`` (and ``held_out.parquet``, ``interpolation.parquet``,
+  ``extrapolation.parquet`` when evaluated): the job and its contexts;
 - ``cells/<algorithm>-seed<s>/algo1/``: the tree (``ctxtree tree``/``status``/``serve`` work
   on it), ``.../baselines/``: the baseline policies as a flat run directory;
 - ``cells/<cell>/episodes.parquet``: every evaluation episode (method, protocol, split,
@@ -28,6 +29,7 @@ from ctxtree.config.experiment import ExperimentConfig, Method
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
 from ctxtree.experiments.baselines import train_baselines
+from ctxtree.experiments.generalisation import SHIFTS, shifted_contexts
 from ctxtree.experiments.methods import expand
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
 from ctxtree.ray_session import on_this_node, start_ray
@@ -120,15 +122,22 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
     for cell in cells:
         check_algorithm_config(cell_job(job, cell), contexts)
     splits = {"train": contexts}
-    if experiment_of(job).held_out:
+    exp = experiment_of(job)
+    if exp.held_out:
         splits["held_out"] = held_out_contexts(job)
+    if exp.generalisation:
+        for shift in SHIFTS:
+            splits[shift] = shifted_contexts(
+                job, contexts, shift=shift, seed=exp.eval_seed, margin=exp.extrapolation_margin
+            )
     run = RunDir(run_dir)
     store = TreeStore(run)
 
     def start() -> None:
         store.write_contexts(contexts, job.name)
-        if "held_out" in splits:
-            run.write_table("held_out.parquet", splits["held_out"].to_arrow())
+        for name, split in splits.items():
+            if name != "train":
+                run.write_table(f"{name}.parquet", split.to_arrow())
 
     run.bind(job, start=start)
     start_ray(address)

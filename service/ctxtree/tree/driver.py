@@ -257,6 +257,9 @@ def _children(
         )
         for j in range(part.k)
     ]
+    if job.tree.init == "continue":  # a child restores its parent's algorithm
+        for kid in kids:
+            kid.start_steps = node.start_steps + node.env_steps
     if job.tree.prune and job.tree.judge_at < 1:
         for kid in kids:
             kid.target_steps = max(1, round(job.tree.judge_at * node_budget(job, kid.n_contexts)))

@@ -110,12 +110,14 @@ def node_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
     env steps: its stage's target (``target_steps``, else its budget) after ``start_steps``.
 
     A node with a checkpoint trains on from it (the rest of a budget judged early); a
-    continuation without one restores its parent's algorithm; otherwise a child starts from
-    scratch or from its parent's weights (``tree.init``).
+    continuation without one, or a child under ``tree.init: continue``, restores its
+    parent's algorithm; otherwise a child starts from scratch or from its parent's weights
+    (``tree.init``).
     """
     parent = state.nodes.get(node.parent_id) if node.parent_id else None
     restore = node.checkpoint
-    if restore is None and node.role == NodeRole.CONTINUATION and parent is not None:
+    continues = node.role == NodeRole.CONTINUATION or job.tree.init == "continue"
+    if restore is None and continues and parent is not None:
         restore = parent.trained_checkpoint()
     init = parent.checkpoint if (parent and job.tree.init == "parent" and not restore) else None
     target = node.target_steps or node_budget(job, len(node.members))
