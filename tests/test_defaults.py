@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from ctxtree.config import ConfigError
+from ctxtree.config.defaults import DEFAULTS, resolve_hyperparameters
 from ctxtree.config.training import Hyperparameters, TrainingConfig
 from ctxtree.job import parse_job
-from ctxtree.training.defaults import DEFAULTS, resolve_hyperparameters
 
 from conftest import job_dict
 

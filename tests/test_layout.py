@@ -12,6 +12,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "service" / "ctxtree"
 # Lowest first. A module may import modules of its own layer or below, never above.
 LAYERS: dict[str, int] = {
     "config": 0,
+    "console": 0,
+    "interrupts": 0,
+    "provenance": 1,
+    "integrity": 1,
+    "lease": 2,
     "run_dir": 1,
     "ray_session": 1,
     "statistics": 1,

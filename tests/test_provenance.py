@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pytest
 
+from ctxtree.config import defaults
 from ctxtree.config.base import ConfigError
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.provenance import first_difference, settings_hash
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, RunDir
-from ctxtree.training import defaults
 from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
 
 from conftest import JOBS

@@ -1,7 +1,7 @@
 """What a run trains with and where it ran: the resolved settings and the environment.
 
 A job as written leaves most hyperparameters to ctxtree's defaults (``null`` in the job); the
-values used come from :mod:`ctxtree.training.defaults` at run time. A run directory records
+values used come from :mod:`ctxtree.config.defaults` at run time. A run directory records
 them resolved, per algorithm the job trains, with the model and env settings
 (:func:`resolved_settings`, stored in ``job.json``, whose ``config_hash`` covers them: a
 resume whose resolved values differ is refused naming the first one, :func:`first_difference`)
@@ -48,7 +48,7 @@ def algorithms_of(job: JobConfig) -> list[str]:
 
 def resolved_settings(job: JobConfig) -> dict[str, Any]:
     """The settings every policy of ``job`` trains with, defaults filled in (JSON-ready)."""
-    from ctxtree.training.defaults import OBS_SCALE, resolve_hyperparameters
+    from ctxtree.config.defaults import OBS_SCALE, resolve_hyperparameters
 
     family = job.env.family
     hyper = {

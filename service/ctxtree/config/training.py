@@ -86,7 +86,7 @@ class TrainingConfig(StrictSection):
     """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
     num_envs_per_env_runner: int | None = Field(default=None, ge=1, le=4096)
     """Vectorised env copies per runner (each seeded differently); default: ctxtree's
-    defaults table per family and algorithm (``ctxtree.training.defaults``)."""
+    defaults table per family and algorithm (``ctxtree.config.defaults``)."""
     architecture: Architecture = "f1"
     """Critic architecture: f1 = phi_s(s)^T phi_c(c) (Algorithm 1), f0 = MLP on concat."""
     model: ModelConfig = ModelConfig()

@@ -32,6 +32,7 @@ from ray.rllib.utils.metrics import (
 )
 
 from ctxtree.config import ConfigError, JobConfig
+from ctxtree.config.defaults import OBS_SCALE, ResolvedHyperparameters, resolve_hyperparameters
 from ctxtree.config.training import Algorithm as AlgorithmName
 from ctxtree.config.training import Architecture, TrainingConfig
 from ctxtree.envs import env_config, register_envs
@@ -40,7 +41,6 @@ from ctxtree.models.a2c import A2CConfig
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
 from ctxtree.models.learners import PPOLearner
-from ctxtree.training.defaults import OBS_SCALE, ResolvedHyperparameters, resolve_hyperparameters
 from ctxtree.training.env_runner import BulkEnvRunner
 
 ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {
