@@ -15,7 +15,8 @@ import pandas as pd
 
 HEAD = (
     "| job | alg | seeds | env steps / policy | algo1 | base | base F1 | oracle F1 "
-    "| base fair F1 | algo1 - base fair F1 [95% over seeds] | critic share | clustering share "
+    "| base fair F1 | algo1 - base fair F1 [95% over seeds] | seeds above / below base fair F1 "
+    "(paired p < 0.05) | critic share | clustering share "
     "| algo1 - oracle F1 | ARI algo1 / direct | run |"
 )
 COLUMNS = HEAD.count("|") - 1
@@ -30,7 +31,22 @@ def _diff(r: pd.DataFrame, m: str) -> str:
     return f"{r.loc[m, 'diff']:,.1f}{ci}"
 
 
-def _row(job: str, algo: str, g: pd.DataFrame, run: str) -> str:
+def _wins_losses(cells: pd.DataFrame | None, algo: str, method: str) -> str:
+    """Seeds where algo1 is significantly above / below ``method`` (paired p < 0.05)."""
+    if cells is None:
+        return "-"
+    c = cells[(cells["algorithm"] == algo) & (cells["method"] == method)]
+    if c.empty or c["p_paired"].isna().all():
+        return "-"
+    significant = c["p_paired"] < 0.05
+    up, down = (
+        int((significant & (c["diff"] > 0)).sum()),
+        int((significant & (c["diff"] < 0)).sum()),
+    )
+    return f"{up} / {down} of {len(c)}"
+
+
+def _row(job: str, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | None) -> str:
     """One line: values, the compute- and critic-matched verdict and the gain's shares."""
     r = g.set_index("method")
 
@@ -43,10 +59,11 @@ def _row(job: str, algo: str, g: pd.DataFrame, run: str) -> str:
         critic, clustering = f"{total - rest:,.1f}", f"{rest:,.1f}"
     direct = next((m for m in ("direct", "direct-f1") if m in r.index), None)
     ari = f"{r.loc['algo1', 'ari']:.2f}" + (f" / {r.loc[direct, 'ari']:.2f}" if direct else "")
-    cells = [job, algo, str(int(r.loc["algo1", "seeds"])), f"{int(r.loc['base', 'env_steps']):,}"]
-    cells += [val(m) for m in ("algo1", "base", "base-f1", "oracle-f1", "base_fair-f1")]
-    cells += [_diff(r, "base_fair-f1"), critic, clustering, _diff(r, "oracle-f1"), ari, run]
-    return "| " + " | ".join(cells) + " |"
+    row = [job, algo, str(int(r.loc["algo1", "seeds"])), f"{int(r.loc['base', 'env_steps']):,}"]
+    row += [val(m) for m in ("algo1", "base", "base-f1", "oracle-f1", "base_fair-f1")]
+    row += [_diff(r, "base_fair-f1"), _wins_losses(cells, algo, "base_fair-f1")]
+    row += [critic, clustering, _diff(r, "oracle-f1"), ari, run]
+    return "| " + " | ".join(row) + " |"
 
 
 def main(root: Path) -> None:
@@ -58,7 +75,9 @@ def main(root: Path) -> None:
         "protocol on the training contexts. *base fair F1* is one policy with the F1 "
         "critic and the tree's total env steps (the compute- and critic-matched base); "
         "*critic share* = base F1 - base, *clustering share* = algo1 - base F1 (their sum "
-        "is algo1 - base).",
+        "is algo1 - base). *Seeds above / below* counts the training seeds where algo1 is "
+        "significantly above and significantly below the fair base (paired test, p < 0.05), "
+        "separately: the rest are ties.",
         "",
         HEAD,
         "|" + "---|" * COLUMNS,
@@ -72,8 +91,10 @@ def main(root: Path) -> None:
             if (job_dir / "RUN.md").exists()
             else ""
         )
+        cells_csv = job_dir / "cells_train.csv"
+        cells = pd.read_csv(cells_csv) if cells_csv.exists() else None
         for algo, g in df.groupby("algorithm", sort=False):
-            lines.append(_row(job_dir.name, algo, g, run.replace("|", "/")))
+            lines.append(_row(job_dir.name, algo, g, run.replace("|", "/"), cells))
     out = root / "README.md"
     text = out.read_text() if out.exists() else ""
     notes = text[text.index("<!-- notes -->") :] if "<!-- notes -->" in text else "<!-- notes -->\n"
