@@ -10,6 +10,13 @@
 #    full-data policy, tree.budget proportional with a floor of a quarter budget per node,
 #    tree.prune on (the default).
 # 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
+# 4. With EARNED=1, each job also as <job>-earned: the tree whose children earn their budget
+#    (EARNED_TREE below: judged early against the continued parent, partial undo, the net
+#    gain's interval) beside the paper's tree, the same seeds and budgets.
+# The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
+# transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500 and asset
+# allocation; transformation-acrobot (degenerate) and the 200-step CartPoles (saturated) stay
+# for the paper's tables.
 #
 # Every run is resumable: rerunning the script skips finished pilots, cells and reports'
 # inputs, and continues an interrupted one where it stopped. runs/ is not committed, so each
@@ -34,11 +41,18 @@ declare -A FAMILY=(
   [dummy-cartpole]=cartpole [transformation-cartpole]=cartpole
   [dummy-acrobot]=acrobot [transformation-acrobot]=acrobot
   [contextual-asset-allocation]=asset
+  [transformation-acrobot-mass]=acrobot
+  [dummy-cartpole-500]=cartpole500 [transformation-cartpole-500]=cartpole500
 )
 # The pilot of each family: its job and a budget well past where SB3 and ctxtree flatten.
 declare -A PILOT_JOB=([pendulum]=dummy-pendulum [cartpole]=dummy-cartpole
-                      [acrobot]=dummy-acrobot [asset]=contextual-asset-allocation)
-declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000)
+                      [acrobot]=dummy-acrobot [asset]=contextual-asset-allocation
+                      [cartpole500]=dummy-cartpole-500)
+declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000
+                        [cartpole500]=300000)
+# The tree whose children earn their budget (README, "Children that earn their budget").
+EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
+             --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
 ORDER=(dummy-pendulum dummy-cartpole dummy-acrobot transformation-pendulum
        transformation-cartpole transformation-acrobot contextual-asset-allocation)
@@ -160,6 +174,9 @@ for job in "${@:-${ORDER[@]}}"; do
   run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}"
   if [[ " ${NOPRUNE[*]} " == *" $job "* ]]; then
     run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
+  fi
+  if [[ -n ${EARNED:-} ]]; then
+    run_unless_finished "$job-earned" "jobs/$job.yaml" "${args[@]}" "${EARNED_TREE[@]}"
   fi
 done
 $PY scripts/results_index.py docs/results
