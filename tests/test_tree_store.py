@@ -108,4 +108,4 @@ def test_what_an_interrupted_start_left_is_replaced_not_resumed(tmp_path):
     (tmp_path / "run" / ".nodes.parquet.abc.tmp").write_bytes(b"half")
     assert run.check_job(job) is False
     assert run.bind(job, start=lambda: run.write_json("marker.json", {})) is False
-    assert sorted(run.entries()) == ["job.json", "marker.json"]
+    assert sorted(run.entries()) == ["job.json", "marker.json", "provenance.json"]
