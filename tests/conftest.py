@@ -200,3 +200,32 @@ def ray_local():
     start_ray()
     yield ray
     ray.shutdown()
+
+
+def toy_job_data(env_steps: int = 4000) -> dict[str, Any]:
+    """The demo toy as a small tree for tests of the run's mechanics: depth 1, no prune, K = 2."""
+    import yaml
+
+    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
+    data["training"]["env_steps"] = env_steps
+    data["tree"] = {"max_depth": 1, "prune": False}
+    data["clustering"] = {"k": 2}
+    return data
+
+
+def toy_job_file(tmp_path: Path, env_steps: int = 4000) -> Path:
+    """:func:`toy_job_data` written to ``tmp_path/toy.yaml``."""
+    import yaml
+
+    path = tmp_path / "toy.yaml"
+    path.write_text(yaml.safe_dump(toy_job_data(env_steps)))
+    return path
+
+
+def wait_for(predicate: Any, timeout: float) -> None:
+    """Poll ``predicate`` until it holds; TimeoutError after ``timeout`` seconds."""
+    deadline = time.time() + timeout
+    while not predicate():
+        if time.time() > deadline:
+            raise TimeoutError("condition not reached")
+        time.sleep(0.3)

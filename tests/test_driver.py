@@ -21,7 +21,7 @@ from ctxtree.run_dir import KILL_AFTER_WRITE_ENV
 from ctxtree.training.policy import load_module
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS, ctxtree_process, tree_trials
+from conftest import JOBS, ctxtree_process, tree_trials, wait_for
 
 
 def _toy_job(tmp_path: Path, **tree) -> Path:
@@ -175,15 +175,6 @@ def test_bad_tree_settings_exit_2_before_ray_starts(tmp_path, section, values, f
     assert not (tmp_path / "run").exists() and time.perf_counter() - start < 30
 
 
-def _wait_for(predicate, timeout: float) -> None:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if predicate():
-            return
-        time.sleep(0.5)
-    raise TimeoutError("condition not reached")
-
-
 def test_sigkill_while_the_children_train_then_resume(tmp_path):
     job = _toy_job(tmp_path)
     run_dir = tmp_path / "run"
@@ -194,7 +185,7 @@ def test_sigkill_while_the_children_train_then_resume(tmp_path):
         return any(any(d.glob("checkpoint_*")) for n, d in trials.items() if n != "0")
 
     try:
-        _wait_for(a_child_checkpointed, timeout=600)
+        wait_for(a_child_checkpointed, timeout=600)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()

@@ -8,7 +8,6 @@ import shutil
 from pathlib import Path
 
 import pytest
-import yaml
 
 from ctxtree.cli import main
 from ctxtree.config.base import ConfigError
@@ -18,15 +17,12 @@ from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS
+from conftest import toy_job_data
 
 
 @pytest.fixture(scope="module")
 def signed_run(tmp_path_factory, ray_local):
-    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
-    data["training"]["env_steps"] = 4000
-    data["tree"] = {"max_depth": 1, "prune": False}
-    data["clustering"] = {"k": 2}
+    data = toy_job_data()
     run = tmp_path_factory.mktemp("signed") / "run"
     env = pytest.MonkeyPatch()
     env.setenv(KEY_ENV, "a-secret")

@@ -11,21 +11,19 @@ import json
 import os
 import signal
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.fs as pafs
 import pytest
-import yaml
 
 from ctxtree.config import ConfigError
 from ctxtree.run_dir import RunDir, open_run, resolve
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.store import TreeStore
 
-from conftest import JOBS, ctxtree_process, post_json, serving
+from conftest import ctxtree_process, post_json, serving, toy_job_file
 
 
 def _keys(uri: str) -> list[str]:
@@ -46,16 +44,6 @@ def test_run_dir_files_are_atomic_on_s3(s3):
         open_run(f"{s3}/nothing")
 
 
-def _toy_job(tmp_path: Path) -> Path:
-    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
-    data["training"]["env_steps"] = 4000
-    data["tree"] = {"max_depth": 1, "prune": False}
-    data["clustering"] = {"k": 2}
-    path = tmp_path / "toy.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
 def _root_done(run: RunDir) -> bool:
     if not run.exists("nodes.parquet"):
         return False
@@ -67,7 +55,7 @@ def _root_done(run: RunDir) -> bool:
 def s3_run(s3, tmp_path_factory) -> str:
     """A toy tree run into the bucket, SIGKILLed after its root and resumed to the end."""
     uri = f"{s3}/toy"
-    job = _toy_job(tmp_path_factory.mktemp("s3job"))
+    job = toy_job_file(tmp_path_factory.mktemp("s3job"))
     first = ctxtree_process("run", str(job), "--run-dir", uri)
     run = RunDir(uri)
     try:

@@ -8,26 +8,8 @@ import signal
 import time
 
 import pandas as pd
-import yaml
 
-from conftest import JOBS, ctxtree_process, tree_trials
-
-
-def _job(tmp_path):
-    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
-    data["training"]["env_steps"] = 6000
-    data["tree"] = {"max_depth": 1, "prune": False}
-    data["clustering"] = {"k": 2}
-    path = tmp_path / "toy.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def _wait_for(predicate, timeout: float) -> None:
-    deadline = time.time() + timeout
-    while not predicate():
-        assert time.time() < deadline, "condition not reached"
-        time.sleep(0.3)
+from conftest import ctxtree_process, toy_job_file, tree_trials, wait_for
 
 
 def _stop(proc, sig: int) -> tuple[int, str, float]:
@@ -38,14 +20,14 @@ def _stop(proc, sig: int) -> tuple[int, str, float]:
 
 
 def test_sigint_then_sigterm_stop_a_run_and_the_rerun_finishes_it(tmp_path):
-    job, run_dir = _job(tmp_path), tmp_path / "run"
+    job, run_dir = toy_job_file(tmp_path, env_steps=6000), tmp_path / "run"
 
     def training(node: str):
         return lambda: node in tree_trials(run_dir)
 
     first = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
     try:
-        _wait_for(training("0"), timeout=300)
+        wait_for(training("0"), timeout=300)
         code, err, took = _stop(first, signal.SIGINT)
     finally:
         if first.poll() is None:
@@ -59,7 +41,7 @@ def test_sigint_then_sigterm_stop_a_run_and_the_rerun_finishes_it(tmp_path):
 
     second = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
     try:
-        _wait_for(training("0.0"), timeout=600)  # the root is done, a child trains
+        wait_for(training("0.0"), timeout=600)  # the root is done, a child trains
         root = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id").loc["0"]
         code, err, took = _stop(second, signal.SIGTERM)
     finally:

@@ -10,9 +10,8 @@ import subprocess
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-import yaml
 
-from conftest import JOBS, ctxtree_process
+from conftest import ctxtree_process, toy_job_file
 
 pytestmark = pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root (CI is)")
 
@@ -30,12 +29,7 @@ def small_disk(tmp_path):
 
 
 def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_disk, tmp_path):
-    data = yaml.safe_load((JOBS / "demo-toy.yaml").read_text())
-    data["training"]["env_steps"] = 4000
-    data["tree"] = {"max_depth": 1, "prune": False}
-    data["clustering"] = {"k": 2}
-    job = tmp_path / "toy.yaml"
-    job.write_text(yaml.safe_dump(data))
+    job = toy_job_file(tmp_path)
     run_dir = small_disk / "run"
     first = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
     _, err = first.communicate(timeout=900)
