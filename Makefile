@@ -44,12 +44,12 @@ test-slow: setup
 	$(PY) -m pytest -m slow -q -p no:warnings
 
 bench: setup
-	$(PY) -m pip install -q -e ".[bench]"
 	$(PY) bench/peer_sb3.py
 	$(PY) bench/envs.py
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py
-	$(PY) bench/tree_wall.py
+	$(PY) bench/tree_wall.py --cluster
 	$(PY) bench/serve.py
 	$(PY) bench/experiment_time.py
+	$(PY) bench/readme_table.py

@@ -10,11 +10,11 @@ Writes ``bench/results/defaults_sweep_<family>_<algorithm>.json``.
 
     python bench/defaults_sweep.py --family cartpole --algorithm ppo --steps 40000 \\
         --variant "defaults:" --variant "old:num_envs_per_env_runner=4 minibatch_size=128"
+    python bench/defaults_sweep.py --smoke    # cartpole, 2k steps, defaults vs F0, one seed
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -35,7 +35,7 @@ from ctxtree.training.algorithm import build_algorithm_config, train_policy
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import paired_episode_set, run_episodes
 
-from common import write_result
+from common import bench_parser, write_result
 
 torch.set_num_threads(1)
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
@@ -79,14 +79,19 @@ def run_variant(job: Any, *, steps: int, seed: int, episodes: int) -> dict[str, 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--family", required=True, help="dummy-<family>.yaml in jobs/")
+    parser = bench_parser(__doc__)
+    parser.add_argument("--family", help="dummy-<family>.yaml in jobs/ (required)")
     parser.add_argument("--algorithm", default="ppo", choices=["ppo", "a2c", "appo"])
-    parser.add_argument("--steps", type=int, required=True)
+    parser.add_argument("--steps", type=int, help="env steps per policy (required)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--variant", action="append", required=True, help="NAME:k=v k=v ...")
+    parser.add_argument("--variant", action="append", help="NAME:k=v k=v ... (required)")
     args = parser.parse_args()
+    if args.smoke:
+        args.family, args.steps, args.seeds, args.episodes = "cartpole", 2000, [0], 4
+        args.variant = args.variant or ["defaults:", "f0:architecture=f0"]
+    if not (args.family and args.steps and args.variant):
+        parser.error("--family, --steps and --variant are required (or --smoke)")
     variants = dict(v.partition(":")[::2] for v in args.variant)
     jobs = {
         name: variant_job(JOBS / f"dummy-{args.family}.yaml", args.algorithm, overrides)
@@ -124,9 +129,10 @@ def main() -> None:
         "every variant's steps/s and paired greedy return per seed in details",
         value=round(ratio, 3),
         unit="x",
-        target="recorded (a choice of defaults, no target)",
-        passed=True,
+        target=None,
+        passed=None,
         details={"steps": args.steps, "seeds": args.seeds, "variants": summary},
+        smoke=args.smoke,
     )
 
 

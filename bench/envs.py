@@ -1,16 +1,18 @@
-"""Env steps/s of each contextual env vs its plain counterpart, single and 8 vectorised copies.
+"""Env steps/s of each contextual env vs its plain counterpart, single and 8 vectorised copies,
+and of the numpy vector env that training steps (16 copies, one numpy call per step).
 
 Counterparts: CARL's own wrapper with the same contexts (the target: ctxtree's contextual
 wrapper costs at most 15% over it), the plain gymnasium env, and for asset allocation the raw
 OR-Gym env. Repeats are interleaved (every implementation once per round) and reported as
-min/median of steps/s.
+min/median of steps/s. The numpy vector envs (``ctxtree/numpy16``; asset allocation has
+none and trains on a SyncVectorEnv of its single env) are what RLlib's env runner and the
+peer bench's identical-env side step.
 
-    python bench/envs.py [--steps 4000] [--repeats 5]
+    python bench/envs.py [--steps 4000] [--repeats 5] [--smoke]
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -29,10 +31,12 @@ from ctxtree.envs.carl_family import (
     CARLPendulum,
     carl_contexts,
 )
+from ctxtree.envs.classic_vector import VECTOR_FAMILIES
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.envs.registry import make_vector_env
 from ctxtree.job import load_job
 
-from common import write_result
+from common import bench_parser, write_result
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 CARL = {
@@ -41,6 +45,7 @@ CARL = {
     "acrobot": (CARLAcrobot, "Acrobot-v1", "dummy-acrobot"),
 }
 TARGET_OVERHEAD = 0.15
+NUMPY_COPIES = 16
 
 
 def _job_contexts(job: str):
@@ -127,19 +132,48 @@ def time_vector(make: Callable[[], gym.Env], steps: int, copies: int = 8) -> flo
     return len(batches) * copies / (time.perf_counter() - start)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=4000)
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    families = ["pendulum", "cartpole", "acrobot", "asset_allocation"]
+def time_numpy(family: str, steps: int, copies: int = NUMPY_COPIES) -> float:
+    """Env steps/s of the family's numpy vector env (what training steps), random actions."""
+    cfg, cs = _job_contexts(CARL[family][2])
+    venv = make_vector_env(
+        {
+            **env_config(family=family, contexts=cs, max_episode_steps=cfg.env.max_episode_steps),
+            "num_envs": copies,
+        }
+    )
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    batches = [venv.action_space.sample() for _ in range(max(1, steps // copies))]
+    start = time.perf_counter()
+    for a in batches:
+        venv.step(a)
+    return len(batches) * copies / (time.perf_counter() - start)
+
+
+def measure(families: list[str], steps: int, repeats: int) -> dict[str, list[float]]:
+    """Steps/s samples per family/implementation/mode, every one once per round."""
     samples: dict[str, list[float]] = {}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for family in families:
             for impl, make in makers(family).items():
                 for mode, timer in (("single", time_single), ("vector8", time_vector)):
                     key = f"{family}/{impl}/{mode}"
-                    samples.setdefault(key, []).append(timer(make, args.steps))
+                    samples.setdefault(key, []).append(timer(make, steps))
+            if family in VECTOR_FAMILIES:
+                key = f"{family}/ctxtree/numpy{NUMPY_COPIES}"
+                samples.setdefault(key, []).append(time_numpy(family, steps * 10))
+    return samples
+
+
+def main() -> None:
+    parser = bench_parser(__doc__)
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    if args.smoke:
+        args.steps, args.repeats = 200, 1
+    families = ["pendulum", "cartpole", "acrobot", "asset_allocation"]
+    samples = measure(families, args.steps, args.repeats)
     table = {
         k: {"min": round(min(v), 1), "median": round(statistics.median(v), 1)}
         for k, v in samples.items()
@@ -150,11 +184,21 @@ def main() -> None:
             ours = table[f"{family}/ctxtree/{mode}"]["median"]
             carl = table[f"{family}/carl/{mode}"]["median"]
             overhead[f"{family}/{mode}"] = round(carl / ours - 1.0, 4)
+    numpy_speedup = {
+        family: round(
+            table[f"{family}/ctxtree/numpy{NUMPY_COPIES}"]["median"]
+            / table[f"{family}/carl/single"]["median"],
+            1,
+        )
+        for family in CARL
+    }
     worst = max(overhead.values())
     for key, row in table.items():
         print(f"{key:<36} median {row['median']:>10.1f} steps/s   min {row['min']:>10.1f}")
     for key, value in overhead.items():
         print(f"overhead vs CARL {key:<20} {100 * value:+.1f}%")
+    for family, x in numpy_speedup.items():
+        print(f"numpy vector env / one CARL env, {family:<10} {x:.1f}x")
     path = write_result(
         name="envs",
         metric="worst contextual-wrapper time overhead vs CARL's own wrapper (median steps/s)",
@@ -167,7 +211,9 @@ def main() -> None:
             "repeats": args.repeats,
             "steps_per_s": table,
             "overhead_vs_carl": overhead,
+            "numpy_vector_over_carl_single": numpy_speedup,
         },
+        smoke=args.smoke,
     )
     print(f"wrote {path}")
 

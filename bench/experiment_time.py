@@ -11,12 +11,12 @@ CPUs, and Algorithm 1's env steps <= 2x pi_base's.
 ``--steps`` is the env steps per full-data policy: by default the converged budget that
 ``scripts/reproduce.sh``'s Pendulum pilot found (``docs/results/budgets/pendulum``), else
 200k. The value is the median wall time over the repeats (min and all runs in details).
-Any ``--set`` is passed to ``ctxtree run`` after the defaults below.
+Any ``--set`` is passed to ``ctxtree run`` after the defaults below. ``--smoke`` runs one
+seed of pi_base and Algorithm 1 at 2k env steps with few evaluation episodes.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -27,13 +27,22 @@ from pathlib import Path
 
 import pandas as pd
 
-from common import write_result
+from common import bench_parser, write_result
 
 ROOT = Path(__file__).resolve().parents[1]
 JOB = ROOT / "jobs" / "dummy-pendulum.yaml"
 DEFAULTS = ["experiment.seeds=[0,1,2,3,4]", "tree.budget=proportional"]
 PILOT_BUDGET = ROOT / "docs" / "results" / "budgets" / "pendulum"
 TARGET_MIN, TARGET_RATIO = 60.0, 2.0
+SMOKE = [
+    "experiment.seeds=[0]",
+    "experiment.methods=[base,algo1]",
+    "experiment.baseline_architecture=[f0]",
+    "experiment.episodes=10",
+    "experiment.n_mc=4",
+    "experiment.held_out=false",
+    "tree.max_depth=1",
+]
 
 
 def default_steps() -> int:
@@ -52,11 +61,13 @@ def run_once(run_dir: str, overrides: list[str]) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--set", action="append", default=[], help="extra job overrides")
     parser.add_argument("--steps", type=int, default=None, help="env steps per policy")
     parser.add_argument("--repeats", type=int, default=1, help="full runs (fresh run dirs)")
     args = parser.parse_args()
+    if args.smoke:
+        args.steps, args.set = 2000, SMOKE + args.set
     steps_per_policy = args.steps or default_steps()
     budget = [
         f"training.env_steps={steps_per_policy}",
@@ -90,6 +101,7 @@ def main() -> None:
             "algo1_over_base_env_steps": round(ratio, 3),
             "policy_wall_s": dict(zip(methods["method"], methods["wall_s"].round(1), strict=True)),
         },
+        smoke=args.smoke,
     )
     print(f"median {minutes:.1f} min, algo1/base env steps {ratio:.2f}; wrote {path}")
 

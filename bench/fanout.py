@@ -5,12 +5,11 @@ budget; one untimed warm-up Tuner first (the first trials of a Ray session pay w
 and imports). Parallel efficiency = sequential / (parallel x min(CPUs, trials)); target on 2 CPUs:
 >= 0.85. Both sides include Tune's start-up per Tuner, as a driver level does.
 
-    python bench/fanout.py [--env-steps 12000]
+    python bench/fanout.py [--env-steps 12000] [--smoke]
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
@@ -23,11 +22,11 @@ from ray import tune
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import parse_job
 from ctxtree.ray_session import LOCAL_CPUS, start_ray
-from ctxtree.tree.trial import plan_trial, trial_trainable
+from ctxtree.tree.trial import FixedPlans, plan_trial, trial_trainable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from common import write_result
+from common import bench_parser, write_result
 
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "demo-toy.yaml"
 TARGET = 0.85
@@ -35,7 +34,8 @@ TARGET = 0.85
 
 def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
     """Wall time of one Tuner training ``node_ids`` (each on all contexts)."""
-    plans = [plan_trial(job, node_id=nid, members=contexts.ids.tolist()) for nid in node_ids]
+    members = contexts.ids.tolist()
+    plans = FixedPlans({nid: plan_trial(job, node_id=nid, members=members) for nid in node_ids})
     trainable = trial_trainable(job=job, contexts=contexts, plans=plans)
     tuner = tune.Tuner(
         trainable,
@@ -52,9 +52,11 @@ def fit(job, contexts, node_ids: list[str], storage: str, name: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--env-steps", type=int, default=12000)
     args = parser.parse_args()
+    if args.smoke:
+        args.env_steps = 1000
     data = yaml.safe_load(JOB.read_text())
     data["training"]["env_steps"] = args.env_steps
     job = parse_job(data)
@@ -64,7 +66,7 @@ def main() -> None:
     details: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as storage:
         fit(job, contexts, ["warm-up"], storage, "warm-up")  # Ray worker start-up, imports
-        for n in (2, 4):
+        for n in (2,) if args.smoke else (2, 4):
             ids = [f"0.{j}" for j in range(n)]
             parallel = fit(job, contexts, ids, storage, f"par{n}")
             sequential = sum(fit(job, contexts, [i], storage, f"seq{n}-{i}") for i in ids)
@@ -87,6 +89,7 @@ def main() -> None:
         target=f">= {TARGET} on {cpus} CPUs",
         passed=worst >= TARGET,
         details={"cpus": cpus, "env_steps_per_node": args.env_steps, "by_siblings": details},
+        smoke=args.smoke,
     )
     print(f"wrote {path}")
 

@@ -1,28 +1,40 @@
-"""ctxtree's single policy against Stable-Baselines3 with rl-zoo's tuned hyperparameters.
+"""A fair race: ctxtree's single policy against Stable-Baselines3 with rl-zoo's hyperparameters.
 
-For each env family (dummy-pendulum, dummy-cartpole, dummy-acrobot), each training seed and
-each algorithm (PPO, A2C), interleaved in one run:
+For each env family (dummy-pendulum 200k env steps, dummy-cartpole 40k, dummy-acrobot 100k),
+each training seed and each algorithm, interleaved in one run:
 
-- SB3 2.9 as a user would run it: ``DummyVecEnv`` of gymnasium's ``FlattenObservation`` over
-  ctxtree's own ``ContextualEnv`` (the same contexts, drawn per episode), rl-baselines3-zoo's
-  hyperparameters for the base env (``VecNormalize`` where the zoo normalises), ``learn``;
-- ctxtree: ``build_algorithm_config(...).build_algo()`` and ``train_policy`` with the F0 and
-  F1 critics, the job's defaults;
-- the same env steps for both; then every policy plays the same paired, stratified episode
-  set (``paired_episode_set``, 400 episodes, greedy) on the CARL envs.
+- SB3 2.9 on the **identical env** (``sb3-identical``): the numpy vector env RLlib trains on,
+  behind SB3's ``VecEnv`` API (``bench/sb3_env.py``: SB3's same-step autoreset and
+  ``terminal_observation``);
+- SB3 **as a user would run it** (``sb3-user``): a ``DummyVecEnv`` of the single CARL-backed
+  envs;
+- ctxtree (``ctxtree-f1``, optionally ``-f0``): ``build_algorithm_config(...).build_algo()``
+  and ``train_policy``, its defaults; APPO is ctxtree's only (SB3 has none).
+
+Both learners get the same inputs: SB3's observation is ``[context, state]`` with the context
+standardised by the training contexts' mean and std, as ctxtree's modules do; where the zoo
+normalises (``VecNormalize``) it gets the zoo's gamma. Hyperparameters are rl-zoo's for the
+base env (SB3) and ctxtree's defaults, which were chosen on seeds 0-2 of the jobs' own
+context draw (``bench/results/defaults_sweep_*``): this bench reports **seeds 10-14 on a
+fresh context draw** (``contexts.seed`` 101, paired episode set seeded 101), disjoint from
+them. Every policy plays the same paired, stratified episode set (400 episodes, greedy) on
+the CARL envs.
 
 Recorded per family and algorithm: end-to-end env steps/s of training (sampling + learning,
-start-up excluded), start-up seconds (building the model/algorithm and evaluating it), what
-one ctxtree policy costs outside training in a fresh process (as each Tune trial is), the
-greedy return of each, the paired difference ctxtree - SB3 per seed and its 95% t interval
-over seeds. Writes ``bench/results/peer_sb3.json``.
+start-up excluded) on each side, the ratio of ctxtree's to SB3's on the identical env (the
+targets: PPO >= 3x, A2C >= 2x) and on the user's env, the greedy return per seed, and the
+paired difference ctxtree - SB3 (identical env) per seed with its 95% t interval over seeds
+(target: not below 0); APPO's return against ctxtree PPO's (target: within 10%). Each run is
+appended to ``runs/peer_sb3/<name>.jsonl`` as it ends, so an interrupted bench resumes
+where it stopped. Writes ``bench/results/<name>.json``.
 
-    python bench/peer_sb3.py [--seeds 0 1 2] [--scale 1.0] [--families pendulum cartpole acrobot]
+    python bench/peer_sb3.py [--seeds 10 11 12 13 14] [--families pendulum cartpole acrobot]
+                             [--algorithms ppo a2c appo] [--smoke]
 """
 
 from __future__ import annotations
 
-import argparse
+import json
 import os
 import statistics
 import time
@@ -33,9 +45,7 @@ from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import gymnasium as gym
 import numpy as np
-import ray
 import torch
 
 from ctxtree.envs import env_config, make_env
@@ -47,13 +57,19 @@ from ctxtree.training.algorithm import build_algorithm_config, train_policy
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import paired_episode_set, run_episodes
 
-from common import write_result
+from common import bench_parser, results_dir, write_result
 
 torch.set_num_threads(1)
-JOBS = Path(__file__).resolve().parents[1] / "jobs"
+ROOT = Path(__file__).resolve().parents[1]
+JOBS = ROOT / "jobs"
 BUDGETS = {"pendulum": 200_000, "cartpole": 40_000, "acrobot": 100_000}
 EPISODES = 400
 SLOTS = 32
+REPORTED_SEEDS = [10, 11, 12, 13, 14]
+CONTEXT_SEED = 101
+SPEED_TARGETS = {"ppo": 3.0, "a2c": 2.0}
+APPO_WITHIN = 0.10
+SB3_SIDES = ("sb3-identical", "sb3-user")
 
 
 def _lin(x: float) -> Callable[[float], float]:
@@ -87,11 +103,11 @@ ZOO: dict[tuple[str, str], dict[str, Any]] = {
 
 @dataclass
 class Run:
-    """One trained policy: who, how fast, how good."""
+    """One trained policy: who, on what, how fast, how good."""
 
     family: str
     algorithm: str
-    learner: str  # sb3, ctxtree-f0, ctxtree-f1
+    learner: str  # sb3-identical, sb3-user, ctxtree-f1, ctxtree-f0
     seed: int
     env_steps: int
     train_s: float
@@ -103,22 +119,28 @@ class Run:
     def steps_per_s(self) -> float:
         return self.env_steps / self.train_s
 
+    @property
+    def key(self) -> tuple[str, str, str, int]:
+        return (self.family, self.algorithm, self.learner, self.seed)
+
 
 class Setting:
-    """A family's job, contexts, env config and its paired episode set."""
+    """A family's job on the fresh context draw, its env config and paired episode set."""
 
-    def __init__(self, family: str, scale: float) -> None:
+    def __init__(self, family: str, *, budget: int, episodes: int) -> None:
         self.family = family
-        self.job = load_job(JOBS / f"dummy-{family}.yaml")
+        job = load_job(JOBS / f"dummy-{family}.yaml")
+        contexts = job.contexts.model_copy(update={"seed": CONTEXT_SEED})
+        self.job = job.model_copy(update={"contexts": contexts})
         self.contexts = sample_contexts(self.job.contexts)
         self.cfg = env_config(
             family=self.job.env.family,
             contexts=self.contexts,
             max_episode_steps=self.job.env.max_episode_steps,
         )
-        self.budget = int(BUDGETS[family] * scale)
+        self.budget = budget
         self.episodes = paired_episode_set(
-            self.contexts.ids, self.contexts.groups, episodes=EPISODES, seed=0
+            self.contexts.ids, self.contexts.groups, episodes=episodes, seed=CONTEXT_SEED
         )
 
     def evaluate(self, act: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
@@ -126,26 +148,28 @@ class Setting:
         return run_episodes(act, envs, self.episodes)
 
 
-def run_sb3(setting: Setting, algorithm: str, seed: int) -> Run:
+def run_sb3(setting: Setting, algorithm: str, side: str, seed: int) -> Run:
+    """SB3 with the zoo's hyperparameters on one side (identical or user env)."""
     from stable_baselines3 import A2C, PPO
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_env import ContextStandardiser, identical_vec_env, user_vec_env
 
     hyper = dict(ZOO[(algorithm, setting.family)])
     n_envs, normalize = hyper.pop("n_envs"), hyper.pop("normalize", False)
+    make = identical_vec_env if side == "sb3-identical" else user_vec_env
     start = time.perf_counter()
-    env = make_vec_env(
-        lambda: gym.wrappers.FlattenObservation(make_env(setting.cfg)), n_envs=n_envs, seed=seed
-    )
+    env = make(setting.cfg, num_envs=n_envs, seed=seed)
     if normalize:
-        env = VecNormalize(env)
+        env = VecNormalize(env, gamma=hyper.get("gamma", 0.99))
     model = {"ppo": PPO, "a2c": A2C}[algorithm]("MlpPolicy", env, seed=seed, **hyper)
     built = time.perf_counter()
     model.learn(total_timesteps=setting.budget)
     trained = time.perf_counter()
+    standardiser = ContextStandardiser(setting.contexts)
 
     def act(obs: np.ndarray, context: np.ndarray) -> np.ndarray:
-        flat = np.concatenate([context, obs], axis=1)  # FlattenObservation: sorted keys
+        flat = standardiser.rows(context, obs)
         if normalize:
             flat = env.normalize_obs(flat)
         return model.predict(flat, deterministic=True)[0]
@@ -154,7 +178,7 @@ def run_sb3(setting: Setting, algorithm: str, seed: int) -> Run:
     return Run(
         family=setting.family,
         algorithm=algorithm,
-        learner="sb3",
+        learner=side,
         seed=seed,
         env_steps=int(model.num_timesteps),
         train_s=trained - built,
@@ -165,6 +189,7 @@ def run_sb3(setting: Setting, algorithm: str, seed: int) -> Run:
 
 
 def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) -> Run:
+    """ctxtree's policy with its defaults, trained in this process."""
     start = time.perf_counter()
     algo = build_algorithm_config(
         job=setting.job,
@@ -177,8 +202,7 @@ def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) 
     try:
         result = train_policy(algo, env_steps=setting.budget)
         trained = time.perf_counter()
-        policy = GreedyPolicy(algo.get_module())
-        returns = setting.evaluate(policy.act)
+        returns = setting.evaluate(GreedyPolicy(algo.get_module()).act)
     finally:
         algo.stop()
     return Run(
@@ -194,140 +218,169 @@ def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) 
     )
 
 
-@ray.remote(num_cpus=1, max_calls=1)  # a fresh worker process per call, as a Tune trial
-def _cold_policy(job_path: str) -> dict[str, float]:
-    """Build, checkpoint and stop one policy in a fresh process: what a tree node pays."""
-    import tempfile
-
-    from ctxtree.training.algorithm import build_algorithm_config as build
-
-    job = load_job(job_path)
-    contexts = sample_contexts(job.contexts)
-    start = time.perf_counter()
-    algo = build(job=job, contexts=contexts).build_algo()
-    built = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        algo.save_to_path(tmp)
-    saved = time.perf_counter()
-    algo.stop()
-    return {"build_s": built - start, "checkpoint_s": saved - built}
+def learners_of(algorithm: str, architectures: list[str]) -> list[str]:
+    """Who races on an algorithm: SB3's two sides and ctxtree's critics (APPO: ctxtree only)."""
+    ours = [f"ctxtree-{a}" for a in architectures]
+    return ours if algorithm == "appo" else [*SB3_SIDES, *ours]
 
 
-def cold_start(family: str, repeats: int = 3) -> dict[str, float]:
-    """Median seconds a fresh process spends on one policy outside training.
+def train_one(setting: Setting, algorithm: str, learner: str, seed: int) -> Run:
+    if learner in SB3_SIDES:
+        return run_sb3(setting, algorithm, learner, seed)
+    return run_ctxtree(setting, algorithm, learner.removeprefix("ctxtree-"), seed)
 
-    ``process_s`` is the whole call from the driver (worker start-up, imports of torch and
-    RLlib, deserialising the job, building, checkpointing, stopping); ``build_s`` and
-    ``checkpoint_s`` its parts measured inside.
-    """
-    rows = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        parts = ray.get(_cold_policy.remote(str(JOBS / f"dummy-{family}.yaml")))
-        rows.append(parts | {"process_s": time.perf_counter() - start})
-    return {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+
+class RunLog:
+    """Finished runs, one JSON line each, so that an interrupted bench resumes."""
+
+    def __init__(self, path: Path, *, budgets: dict[str, int], episodes: int) -> None:
+        self.path = path
+        self.stamp = {"budgets": budgets, "episodes": episodes, "context_seed": CONTEXT_SEED}
+        self.runs: dict[tuple[str, str, str, int], Run] = {}
+        if path.exists():
+            for line in path.read_text().splitlines():
+                row = json.loads(line)
+                if row.pop("stamp") == self.stamp:
+                    run = Run(**row)
+                    self.runs[run.key] = run
+
+    def add(self, run: Run) -> None:
+        self.runs[run.key] = run
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self.path.open("a") as f:
+            f.write(json.dumps(asdict(run) | {"stamp": self.stamp}) + "\n")
+
+
+def _paired(mine: list[Run], other: dict[int, Run]) -> dict[str, Any]:
+    """Speed ratio (median over seeds) and paired return difference, mine - other."""
+    pairs = [(r, other[r.seed]) for r in mine if r.seed in other]
+    diffs = [float(np.mean(np.subtract(a.returns, b.returns))) for a, b in pairs]
+    mean, low, high = interval_over_seeds(diffs)
+    return {
+        "speed_ratio_median": statistics.median(a.steps_per_s / b.steps_per_s for a, b in pairs),
+        "paired_diff_per_seed": diffs,
+        "paired_diff_mean": mean,
+        "paired_diff_95": [low, high],
+    }
 
 
 def summarise(runs: list[Run]) -> dict[str, dict[str, Any]]:
-    """Per family/algorithm/learner: steps/s, start-up, return, paired difference to SB3."""
+    """Per family/algorithm/learner: steps/s, start-up, return, and ctxtree against SB3."""
     out: dict[str, dict[str, Any]] = {}
-    keys = sorted({(r.family, r.algorithm) for r in runs})
-    for family, algorithm in keys:
+    for family, algorithm in sorted({(r.family, r.algorithm) for r in runs}):
         group = [r for r in runs if (r.family, r.algorithm) == (family, algorithm)]
-        sb3 = {r.seed: r for r in group if r.learner == "sb3"}
         row: dict[str, Any] = {}
         for learner in sorted({r.learner for r in group}):
             mine = [r for r in group if r.learner == learner]
-            entry = {
+            entry: dict[str, Any] = {
                 "steps_per_s_median": statistics.median(r.steps_per_s for r in mine),
                 "startup_s_median": statistics.median(r.startup_s for r in mine),
                 "eval_s_median": statistics.median(r.eval_s for r in mine),
                 "return_per_seed": {r.seed: float(np.mean(r.returns)) for r in mine},
+                "return_mean": float(np.mean([np.mean(r.returns) for r in mine])),
             }
-            if learner != "sb3":
-                ratios = [r.steps_per_s / sb3[r.seed].steps_per_s for r in mine if r.seed in sb3]
-                diffs = [
-                    float(np.mean(np.subtract(r.returns, sb3[r.seed].returns)))
-                    for r in mine
-                    if r.seed in sb3
-                ]
-                mean, low, high = interval_over_seeds(diffs)
-                entry |= {
-                    "speed_ratio_vs_sb3_median": statistics.median(ratios),
-                    "paired_diff_per_seed": diffs,
-                    "paired_diff_mean": mean,
-                    "paired_diff_95": [low, high],
-                }
+            for side in SB3_SIDES if learner.startswith("ctxtree") else ():
+                other = {r.seed: r for r in group if r.learner == side}
+                if other:
+                    entry[f"vs_{side}"] = _paired(mine, other)
             row[learner] = entry
         out[f"{family}/{algorithm}"] = row
     return out
 
 
+def verdicts(summary: dict[str, dict[str, Any]], families: list[str]) -> dict[str, Any]:
+    """Each target of the race, met or not, with the numbers that decide it."""
+    speed, returns, appo = {}, {}, {}
+    for key, row in summary.items():
+        family, algorithm = key.split("/")
+        f1 = row.get("ctxtree-f1")
+        if f1 is None:
+            continue
+        if algorithm in SPEED_TARGETS and "vs_sb3-identical" in f1:
+            vs = f1["vs_sb3-identical"]
+            speed[key] = vs["speed_ratio_median"] >= SPEED_TARGETS[algorithm]
+            low = vs["paired_diff_95"][0]
+            returns[key] = bool(np.isfinite(low) and low >= 0)  # NaN (one seed): not shown
+        if algorithm == "appo" and f"{family}/ppo" in summary:
+            ppo = summary[f"{family}/ppo"]["ctxtree-f1"]["return_mean"]
+            appo[key] = f1["return_mean"] >= ppo - APPO_WITHIN * abs(ppo)
+    return {
+        "speed": speed,
+        "return_not_below_sb3": returns,
+        "appo_within_10pct_of_ppo": appo,
+        "all_met": all([*speed.values(), *returns.values(), *appo.values()]),
+        "families": families,
+    }
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser = bench_parser(__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=REPORTED_SEEDS)
     parser.add_argument("--scale", type=float, default=1.0, help="budget multiplier")
     parser.add_argument("--families", nargs="+", default=list(BUDGETS))
-    parser.add_argument("--algorithms", nargs="+", default=["ppo", "a2c"])
+    parser.add_argument("--algorithms", nargs="+", default=["ppo", "a2c", "appo"])
+    parser.add_argument("--architectures", nargs="+", default=["f1"], choices=["f1", "f0"])
     parser.add_argument("--name", default="peer_sb3", help="result file bench/results/NAME.json")
     args = parser.parse_args()
+    episodes = EPISODES
+    if args.smoke:
+        args.seeds, args.scale, args.families, episodes = [10], 0.05, ["cartpole"], 8
+    budgets = {f: int(BUDGETS[f] * args.scale) for f in args.families}
+    settings = {f: Setting(f, budget=budgets[f], episodes=episodes) for f in args.families}
+    log_dir = results_dir(smoke=True) if args.smoke else ROOT / "runs" / "peer_sb3"
+    log = RunLog(log_dir / f"{args.name}.jsonl", budgets=budgets, episodes=episodes)
     start_ray()
-    settings = {f: Setting(f, args.scale) for f in args.families}
-    runs: list[Run] = []
     for seed in args.seeds:
         for family, setting in settings.items():
             for algorithm in args.algorithms:
-                for learner in ("sb3", "f1", "f0"):
-                    run = (
-                        run_sb3(setting, algorithm, seed)
-                        if learner == "sb3"
-                        else run_ctxtree(setting, algorithm, learner, seed)
-                    )
-                    runs.append(run)
+                for learner in learners_of(algorithm, args.architectures):
+                    if (family, algorithm, learner, seed) in log.runs:
+                        continue
+                    run = train_one(setting, algorithm, learner, seed)
+                    log.add(run)
                     print(
-                        f"seed {seed} {family:<9} {algorithm} {run.learner:<11} "
+                        f"seed {seed} {family:<9} {algorithm:<4} {run.learner:<13} "
                         f"{run.steps_per_s:7.0f} steps/s  start-up {run.startup_s:5.1f} s  "
                         f"eval {run.eval_s:5.1f} s  return {np.mean(run.returns):9.1f}",
                         flush=True,
                     )
+    wanted = {
+        (f, a, learner, s)
+        for s in args.seeds
+        for f in args.families
+        for a in args.algorithms
+        for learner in learners_of(a, args.architectures)
+    }
+    runs = [r for k, r in log.runs.items() if k in wanted]
     summary = summarise(runs)
-    cold = {family: cold_start(family) for family in args.families}
-    print("fresh-process overhead per policy:", cold, flush=True)
-    ppo_f1 = [summary[f"{f}/ppo"]["ctxtree-f1"] for f in args.families if f"{f}/ppo" in summary]
-    worst_speed = min(e["speed_ratio_vs_sb3_median"] for e in ppo_f1)
-    speed_ok = all(
-        e["speed_ratio_vs_sb3_median"] >= 1.5
-        for row in summary.values()
-        for k, e in row.items()
-        if k != "sb3"
-    )
-    return_ok = all(
-        not e["paired_diff_95"][0] < 0  # NaN (one seed) counts as not shown
-        and np.isfinite(e["paired_diff_95"][0])
-        for row in summary.values()
-        for k, e in row.items()
-        if k != "sb3"
-    )
-    write_result(
+    verdict = verdicts(summary, args.families)
+    ppo = [
+        summary[f"{f}/ppo"]["ctxtree-f1"]["vs_sb3-identical"]["speed_ratio_median"]
+        for f in args.families
+        if "vs_sb3-identical" in summary.get(f"{f}/ppo", {}).get("ctxtree-f1", {})
+    ]
+    print(json.dumps(verdict, indent=1))
+    path = write_result(
         name=args.name,
-        metric="ctxtree PPO (F1) end-to-end env steps/s over SB3 PPO's, worst family (median "
-        "over seeds); pass also needs every ctxtree variant >= 1.5x and its paired return "
-        "difference's 95% interval over seeds not below 0",
-        value=round(worst_speed, 3),
+        metric="ctxtree PPO (F1) env steps/s over SB3 PPO's on the identical numpy vector env, "
+        "worst family (median over seeds); pass needs every target in details.verdicts",
+        value=round(min(ppo), 3) if ppo else None,
         unit="x",
-        target=">= 1.5x SB3 steps/s, return >= SB3's (95% interval over seeds not below 0)",
-        passed=speed_ok and return_ok,
+        target="PPO >= 3x and A2C >= 2x SB3's steps/s on the identical env; return >= SB3's "
+        "(95% interval over seeds not below 0); APPO within 10% of ctxtree PPO's return",
+        passed=verdict["all_met"],
         details={
             "seeds": args.seeds,
-            "budgets": {f: s.budget for f, s in settings.items()},
-            "episodes": EPISODES,
-            "speed_target_met": speed_ok,
-            "return_target_met": return_ok,
+            "context_seed": CONTEXT_SEED,
+            "budgets": budgets,
+            "episodes": episodes,
+            "verdicts": verdict,
             "summary": summary,
-            "cold_start_per_policy": cold,
             "runs": [asdict(r) | {"returns": float(np.mean(r.returns))} for r in runs],
         },
+        smoke=args.smoke,
     )
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

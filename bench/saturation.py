@@ -13,7 +13,6 @@ group's mean, upper end of its 95% interval over seeds, below the cap). The seed
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import tempfile
@@ -30,7 +29,7 @@ from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import episode_envs, paired_episode_set, run_episodes
 from ctxtree.training.single_policy import TrainRequest, train_single_policy
 
-from common import write_result
+from common import bench_parser, write_result
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,12 +48,11 @@ def group_returns(job, checkpoint: str, *, episodes: int, seed: int) -> dict[str
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--job", default=str(ROOT / "jobs" / "dummy-cartpole-500.yaml"))
     parser.add_argument("--env-steps", type=int, default=None)
     parser.add_argument("--seeds", type=int, nargs="+", default=[10, 11, 12])
     parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--smoke", action="store_true", help="tiny budget; no result written")
     args = parser.parse_args()
     if args.smoke:
         args.env_steps, args.seeds, args.episodes = 2000, [10], 10
@@ -87,8 +85,6 @@ def main() -> int:
             f"{g} {v['mean']:.1f} [{v['low']:.1f}, {v['high']:.1f}]" for g, v in table.items()
         )
     )
-    if args.smoke:
-        return 0
     write_result(
         name=f"saturation_{job.name}",
         metric="pi_base (F1) mean greedy return of its worst true group, over seeds",
@@ -106,6 +102,7 @@ def main() -> int:
             "below_cap": below,
             "per_seed": {str(s): v for s, v in per_seed.items()},
         },
+        smoke=args.smoke,
     )
     return 0
 

@@ -14,7 +14,6 @@ CompositePolicy.act in this process. Target: 16 clients, batch 64, p99 under 100
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -32,14 +31,14 @@ import yaml
 
 from ctxtree.tree.composite import CompositePolicy
 
-from common import write_result
+from common import bench_parser, write_result
 
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "demo-toy.yaml"
 
 
-def _train(tmp: Path) -> Path:
+def _train(tmp: Path, *, env_steps: int) -> Path:
     data = yaml.safe_load(JOB.read_text())
-    data["training"]["env_steps"] = 6000
+    data["training"]["env_steps"] = env_steps
     job = tmp / "toy.yaml"
     job.write_text(yaml.safe_dump(data))
     run = tmp / "run"
@@ -168,13 +167,12 @@ def _serve(run: Path) -> tuple[subprocess.Popen, str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--requests", type=int, default=500)
     parser.add_argument("--clients", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--batch", type=int, default=64, help="--client mode's batch")
     parser.add_argument("--client", metavar="URL", help="run one load process against URL")
-    parser.add_argument("--smoke", action="store_true", help="seconds; no result written")
     parser.add_argument("--run-dir")
     args = parser.parse_args()
     if args.client:
@@ -184,7 +182,11 @@ def main() -> None:
         args.requests, args.seconds, args.clients = 20, 1.0, 4
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(args.run_dir) if args.run_dir else _train(Path(tmp))
+        run = (
+            Path(args.run_dir)
+            if args.run_dir
+            else _train(Path(tmp), env_steps=1000 if args.smoke else 6000)
+        )
         policy = CompositePolicy.load(run)
         proc, base = _serve(run)
         details: dict[str, dict[str, float]] = {}
@@ -213,8 +215,6 @@ def main() -> None:
             f"{key:<26} {row['requests_per_s']:>9.1f} req/s  p50 {row['p50_ms']:7.2f} ms  "
             f"p99 {row['p99_ms']:7.2f} ms"
         )
-    if args.smoke:
-        return
     head = details[f"concurrent_{args.clients}_batch_64"]
     path = write_result(
         name="serve",
@@ -225,6 +225,7 @@ def main() -> None:
         target="< 100 ms at 16 clients, batch 64, on 2 CPUs",
         passed=head["p99_ms"] < 100 and args.clients >= 16,
         details={"requests": args.requests, "seconds": args.seconds, **details},
+        smoke=args.smoke,
     )
     print(f"wrote {path}")
 

@@ -13,7 +13,6 @@ with other work the wall time grows, the CPU time much less).
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
@@ -30,7 +29,7 @@ from ctxtree.training.algorithm import module_spec
 from ctxtree.tree.clustering import partition
 from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
 
-from common import write_result
+from common import bench_parser, write_result
 
 torch.set_num_threads(1)
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "dummy-pendulum.yaml"
@@ -98,10 +97,12 @@ def one_run(n: int) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    sizes = [1_000, 10_000, 100_000, 1_000_000]
+    sizes = [1_000, 10_000] if args.smoke else [1_000, 10_000, 100_000, 1_000_000]
+    if args.smoke:
+        args.repeats = 1
     runs: dict[int, list[dict[str, float]]] = {n: [] for n in sizes}
     for _ in range(args.repeats):
         for n in sizes:
@@ -117,16 +118,17 @@ def main() -> None:
         | {"total_min_s": round(min(r["total_s"] for r in rs), 4)}
         for n, rs in runs.items()
     }
-    big = table["1000000"]
+    big = table[str(sizes[-1])]
     passed = big["total_s"] <= 10.0
     path = write_result(
         name="tree_scale",
-        metric="embed + cluster + write + read of the tree for N = 1M contexts (median)",
+        metric=f"embed + cluster + write + read of the tree, N = {sizes[-1]:,} contexts (median)",
         value=big["total_s"],
         unit="s",
         target="<= 10 s end to end at N = 1M",
         passed=passed,
         details={"repeats": args.repeats, "by_n": table, "silhouette_sample": 5000},
+        smoke=args.smoke,
     )
     print(f"wrote {path}")
 

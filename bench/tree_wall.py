@@ -19,7 +19,6 @@ Target <= 1.15.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from common import write_result
+from common import bench_parser, write_result
 
 ROOT = Path(__file__).resolve().parents[1]
 JOB = ROOT / "jobs" / "unbalanced-toy.yaml"
@@ -84,11 +83,13 @@ def run_cluster(job: list[str], run_dir: Path, state: Path) -> pd.DataFrame:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = bench_parser(__doc__)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--env-steps", type=int, default=20_000, help="the root's budget")
     parser.add_argument("--cluster", action="store_true", help="also on the two-node cluster")
     args = parser.parse_args()
+    if args.smoke:
+        args.repeats, args.env_steps = 1, 2000
     with tempfile.TemporaryDirectory(prefix="ctxtree-tree-wall-") as tmp:
         job = [str(JOB), "--set", f"training.env_steps={args.env_steps}"]
         local = [
@@ -117,6 +118,7 @@ def main() -> None:
             "proposed as soon as it is expanded",
             "env_steps_root": args.env_steps,
         },
+        smoke=args.smoke,
     )
     print(f"wrote {path}")
 

@@ -23,8 +23,7 @@
 # job's tables (finished cells, no checkpoints) go to docs/results/<job>/run/ after it ends and
 # with `scripts/reproduce.sh --save` at any time (before a session stops); a checkout without
 # runs/results/<job> starts from them (scripts/run_tables.py), training only unfinished cells.
-# A job whose RUN.md records exit status 0 and that has no tables saved is skipped (it finished
-# before tables were saved); FORCE=1 reruns it.
+# A job whose RUN.md records exit status 0 is skipped (its report is final); FORCE=1 reruns it.
 # `scripts/reproduce.sh --reports` rebuilds every saved job's report from its tables (after a
 # change to the report; RUN.md is kept).
 # Usage: scripts/reproduce.sh [JOB ...] | --save | --reports   (default: all; docs/results/<job>/
@@ -136,9 +135,11 @@ run_and_report() {
   return $rc
 }
 
-# finished_elsewhere NAME: its report records success and neither its run nor its tables are here
+# finished_elsewhere NAME: its report records success and its run is not here (a finished
+# run's saved tables hold nothing left to train, and code that changed the settings' hash since
+# would refuse to resume it)
 finished_elsewhere() {
-  [[ -z ${FORCE:-} && ! -d runs/results/$1 && ! -d docs/results/$1/run ]] &&
+  [[ -z ${FORCE:-} && ! -d runs/results/$1 ]] &&
     grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
 }
 

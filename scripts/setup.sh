@@ -22,6 +22,7 @@ $PIP torch==2.13.0
 # 2. carl-bench and or-gym without their (wrong) dependency pins; their real runtime needs are
 #    listed in pyproject.toml and installed in step 3.
 $PIP --no-deps carl-bench==1.1.1 or-gym==0.5.0
-# 3. ctxtree itself (editable), with the dev tools.
-$PIP -e ".[dev]"
+# 3. ctxtree itself (editable), with the dev tools and the benchmarks' peer (make test runs
+#    every bench's smoke mode, Stable-Baselines3's included).
+$PIP -e ".[dev,bench]"
 echo "$HASH" > "$STAMP"

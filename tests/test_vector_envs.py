@@ -69,3 +69,43 @@ def test_families_without_a_vector_env_get_gymnasiums_sync_vector_env():
     cfg = env_config(family="toy", contexts=sample_contexts(job.contexts))
     env = make_vector_env({**cfg, "num_envs": 2})
     assert isinstance(env, gym.vector.SyncVectorEnv) and env.num_envs == 2
+
+
+@pytest.mark.parametrize(("job_name", "steps"), CASES[:3])
+def test_same_step_autoreset_steps_like_gymnasiums_same_step_mode(job_name, steps):
+    """Same-step mode (SB3's): an ended sub-env starts anew within the step; its last
+    observation is in infos, as gymnasium's SyncVectorEnv of the single envs gives it."""
+    job = load_job(JOBS / f"{job_name}.yaml")
+    contexts = sample_contexts(job.contexts)
+    cfg = env_config(
+        family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
+    )
+    mode = gym.vector.AutoresetMode.SAME_STEP
+    single = gym.vector.SyncVectorEnv(
+        [lambda: make_env(cfg) for _ in range(4)], autoreset_mode=mode
+    )
+    vector = VECTOR_FAMILIES[job.env.family](
+        contexts=contexts,
+        num_envs=4,
+        max_episode_steps=job.env.max_episode_steps,
+        autoreset_mode=mode,
+    )
+    obs_a, _ = single.reset(seed=9)
+    obs_b, _ = vector.reset(seed=9)
+    vector.action_space.seed(3)
+    ended = 0
+    for t in range(steps):
+        action = vector.action_space.sample()
+        obs_a, r_a, term_a, trunc_a, info_a = single.step(action)
+        obs_b, r_b, term_b, trunc_b, info_b = vector.step(action)
+        np.testing.assert_allclose(r_a, r_b, atol=1e-6, err_msg=f"step {t}")
+        np.testing.assert_array_equal(term_a | trunc_a, term_b | trunc_b, err_msg=f"step {t}")
+        np.testing.assert_array_equal(obs_a[CONTEXT], obs_b[CONTEXT], err_msg=f"step {t}")
+        np.testing.assert_allclose(obs_a[OBS], obs_b[OBS], atol=1e-6, err_msg=f"step {t}")
+        for i in np.flatnonzero(term_a | trunc_a):
+            ended += 1
+            assert info_b["_final_obs"][i]
+            last = info_a["final_obs"][i]
+            np.testing.assert_allclose(last[OBS], info_b["final_obs"][OBS][i], atol=1e-6)
+            np.testing.assert_array_equal(last[CONTEXT], info_b["final_obs"][CONTEXT][i])
+    assert ended >= 4

@@ -7,9 +7,12 @@ in the same floating-point types, the same time limit. Sub-env ``i`` of ``reset(
 the single env reset with seed ``s + i`` (gymnasium's convention), so a vector env and a
 ``SyncVectorEnv`` of single envs give equal trajectories for equal actions (tested).
 
-Autoreset is gymnasium's next-step mode (what RLlib's env runner expects): the step after an
-episode ends resets that sub-env, returns its first observation with reward 0, and ignores
-its action.
+Autoreset is gymnasium's next-step mode by default (what RLlib's env runner expects): the
+step after an episode ends resets that sub-env, returns its first observation with reward 0,
+and ignores its action. ``autoreset_mode=AutoresetMode.SAME_STEP`` (what Stable-Baselines3's
+VecEnv expects) resets an ended sub-env within the step that ended it and returns the new
+episode's first observation, the ended one's last in ``infos["final_obs"]`` (the batch before
+the resets, a dict of arrays) where ``infos["_final_obs"]`` is set.
 """
 
 from __future__ import annotations
@@ -35,14 +38,21 @@ class ContextualVectorEnv(VectorEnv, abc.ABC):
     default_max_episode_steps: ClassVar[int]
 
     def __init__(
-        self, *, contexts: ContextSet, num_envs: int, max_episode_steps: int | None = None
+        self,
+        *,
+        contexts: ContextSet,
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
     ) -> None:
         if len(contexts) == 0:
             raise ValueError("a contextual env needs at least one context")
+        if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode {autoreset_mode}: next-step or same-step only")
         self.contexts = contexts
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps or self.default_max_episode_steps
-        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+        self.metadata = {"autoreset_mode": autoreset_mode}
         self.single_action_space = self._single_action_space()
         self.single_observation_space = gym.spaces.Dict(
             {
@@ -132,7 +142,21 @@ class ContextualVectorEnv(VectorEnv, abc.ABC):
             terminated[restarting] = False
             truncated[restarting] = False
         self._done = terminated | truncated
+        if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and self._done.any():
+            return self._restart_ended(rewards, terminated, truncated)
         return self._observation(), rewards, terminated, truncated, {}
+
+    def _restart_ended(
+        self, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Same-step autoreset: the ended sub-envs start anew; their last observation in infos."""
+        ended, final = self._done, self._observation()
+        for i in np.flatnonzero(ended):
+            self._reset_one(int(i))
+        self._on_contexts_changed()
+        self._done = np.zeros_like(ended)
+        infos = {"final_obs": final, "_final_obs": ended}
+        return self._observation(), rewards, terminated, truncated, infos
 
     def _observation(self) -> dict[str, np.ndarray]:
         return {OBS: self._observe(), CONTEXT: self.contexts.observed[self.rows]}
