@@ -16,6 +16,7 @@ checkpoint holds the training curve so far (:func:`read_curve`).
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import time
@@ -196,19 +197,32 @@ def _init_from_parent(algo: Algorithm, parent_checkpoint: str) -> None:
         runners.sync_weights(from_worker_or_learner_group=learners, inference_only=True)
 
 
+def _process_start() -> float:
+    """When this process started (epoch seconds; Linux's /proc), else NaN: what a node's
+    first trial in a fresh process pays before ``trial_start`` (boot, imports) is read off it."""
+    try:
+        with open("/proc/self/stat") as f:
+            ticks = int(f.read().rpartition(")")[2].split()[19])  # field 22: starttime
+        with open("/proc/stat") as f:
+            boot = next(float(line.split()[1]) for line in f if line.startswith("btime"))
+    except (OSError, ValueError, StopIteration):
+        return float("nan")
+    return boot + ticks / os.sysconf("SC_CLK_TCK")
+
+
 def _report(
     algo: Algorithm, metrics: dict[str, Any], *, curve: list[dict[str, float]], final: bool
 ) -> None:
     """Report one iteration; every few, and at the end, with a checkpoint holding ``curve``."""
-    metrics = {**metrics, "now": time.time(), "final": final}
+    metrics = {**metrics, "final": final}
     if final or int(metrics["iteration"]) % CHECKPOINT_EVERY == 0:
         with tempfile.TemporaryDirectory() as tmp:
             algo.save_to_path(tmp)
             with open(os.path.join(tmp, CURVE_FILE), "w") as out:
                 json.dump(curve, out)
-            tune.report(metrics, checkpoint=Checkpoint.from_directory(tmp))
+            tune.report({**metrics, "now": time.time()}, checkpoint=Checkpoint.from_directory(tmp))
     else:
-        tune.report(metrics)
+        tune.report({**metrics, "now": time.time()})
 
 
 def train_node(
@@ -233,6 +247,8 @@ def train_node(
         "trial_start": time.time(),
         "ray_node_id": ray.get_runtime_context().get_node_id(),
         "pid": os.getpid(),
+        "process_start": _process_start(),
+        "proposed_at": float(config.get("proposed_at", math.nan)),
     }
     algo = build_algorithm_config(
         job=job, contexts=contexts.subset(list(plan.context_ids)), architecture=plan.architecture
@@ -251,6 +267,7 @@ def train_node(
         elif plan.parent_checkpoint:
             _init_from_parent(algo, plan.parent_checkpoint)
         earlier = len(curve)
+        extra["train_start"] = time.time()  # the node's overhead ends here and resumes at train_end
 
         def progress(row: dict[str, float], *, final: bool) -> None:
             curve.append({**row, "iteration": float(earlier + row["iteration"])})
@@ -260,7 +277,7 @@ def train_node(
         result = train_policy(
             algo, env_steps=plan.env_steps, progress=progress, stop_return=plan.stop_return
         )
-        final = {**curve[-1], "return_mean": result.return_mean, **extra}
+        final = {**curve[-1], "return_mean": result.return_mean, **extra, "train_end": time.time()}
         _report(algo, final, curve=curve, final=True)
     finally:
         algo.stop()

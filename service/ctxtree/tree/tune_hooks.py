@@ -11,6 +11,7 @@ time in a driver).
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Iterator
 from typing import Any, Protocol
 
@@ -58,7 +59,8 @@ def _grower() -> Grower:
 
 
 class NodeSearcher(Searcher):
-    """Proposes ``{"node_id": ...}`` for the tree's pending nodes, as the grower says."""
+    """Proposes ``{"node_id": ..., "proposed_at": ...}`` for the tree's pending nodes, as the
+    grower says (``proposed_at``: when, so that a trial can report how long it waited)."""
 
     def set_search_properties(self, metric: str | None, mode: str | None, config: dict, **spec):
         return True
@@ -67,7 +69,7 @@ class NodeSearcher(Searcher):
         node = _grower().next_node()
         if node == FINISHED:
             return FINISHED  # type: ignore[return-value]  # Tune's own sentinel, a str
-        return None if node is None else {"node_id": node}
+        return None if node is None else {"node_id": node, "proposed_at": time.time()}
 
     def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False):
         """The Callback records trials (it sees their checkpoints); nothing to learn here."""
