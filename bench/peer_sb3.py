@@ -25,8 +25,9 @@ start-up excluded) on each side, the ratio of ctxtree's to SB3's on the identica
 targets: PPO >= 3x, A2C >= 2x) and on the user's env, the greedy return per seed, and the
 paired difference ctxtree - SB3 (identical env) per seed with its 95% t interval over seeds
 (target: not below 0); APPO's return against ctxtree PPO's (target: within 10%). Each run is
-appended to ``runs/peer_sb3/<name>.jsonl`` as it ends, so an interrupted bench resumes
-where it stopped. Writes ``bench/results/<name>.json``.
+appended to ``bench/runs/<name>.jsonl`` as it ends (committed: a bench of hours spans
+sessions), so an interrupted bench resumes where it stopped. Writes
+``bench/results/<name>.json``.
 
     python bench/peer_sb3.py [--seeds 10 11 12 13 14] [--families pendulum cartpole acrobot]
                              [--algorithms ppo a2c appo] [--smoke]
@@ -327,7 +328,7 @@ def main() -> None:
         args.seeds, args.scale, args.families, episodes = [10], 0.05, ["cartpole"], 8
     budgets = {f: int(BUDGETS[f] * args.scale) for f in args.families}
     settings = {f: Setting(f, budget=budgets[f], episodes=episodes) for f in args.families}
-    log_dir = results_dir(smoke=True) if args.smoke else ROOT / "runs" / "peer_sb3"
+    log_dir = results_dir(smoke=True) if args.smoke else ROOT / "bench" / "runs"
     log = RunLog(log_dir / f"{args.name}.jsonl", budgets=budgets, episodes=episodes)
     start_ray()
     for seed in args.seeds:

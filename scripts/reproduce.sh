@@ -49,7 +49,7 @@ declare -A PILOT_JOB=([pendulum]=dummy-pendulum [cartpole]=dummy-cartpole
                       [cartpole500]=dummy-cartpole-500)
 declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000
                         [cartpole500]=300000)
-# The tree whose children earn their budget (README, "Children that earn their budget").
+# The tree whose children earn their budget (docs/method.md, "Children that earn their budget").
 EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
              --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")

@@ -19,10 +19,11 @@ PIP="python -m pip install -qq"
 $PIP --upgrade pip
 # 1. torch first, pinned: 2.13.0 is the CPU wheel on this disk; anything else downloads CUDA.
 $PIP torch==2.13.0
-# 2. carl-bench and or-gym without their (wrong) dependency pins; their real runtime needs are
-#    listed in pyproject.toml and installed in step 3.
-$PIP --no-deps carl-bench==1.1.1 or-gym==0.5.0
-# 3. ctxtree itself (editable), with the dev tools and the benchmarks' peer (make test runs
+# 2. ctxtree itself (editable), with the dev tools and the benchmarks' peer (make test runs
 #    every bench's smoke mode, Stable-Baselines3's included).
 $PIP -e ".[dev,bench]"
+# 3. carl-bench and or-gym without their (wrong) dependency pins, last: their real runtime
+#    needs are in pyproject.toml (step 2), and an install after them would print pip's
+#    "ERROR: pip's dependency resolver ..." block for their pins (gymnasium<1.0) every time.
+$PIP --no-deps carl-bench==1.1.1 or-gym==0.5.0
 echo "$HASH" > "$STAMP"

@@ -81,7 +81,7 @@ class TrainingConfig(StrictSection):
     env_steps: Steps = 20_000
     """Budget per policy in env steps (training stops at the first iteration reaching it)."""
     seed: Seed = 0
-    """Training seed (RLlib config.debugging(seed=...)); see README for what still varies."""
+    """Training seed (RLlib config.debugging(seed=...)); docs/method.md: what still varies."""
     num_env_runners: int = Field(default=0, ge=0, le=1024)
     """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
     num_envs_per_env_runner: int | None = Field(default=None, ge=1, le=4096)
