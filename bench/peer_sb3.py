@@ -52,6 +52,7 @@ import torch
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
+from ctxtree.provenance import resolved_settings
 from ctxtree.ray_session import start_ray
 from ctxtree.statistics import interval_over_seeds
 from ctxtree.training.algorithm import build_algorithm_config, train_policy
@@ -115,6 +116,9 @@ class Run:
     startup_s: float
     eval_s: float
     returns: list[float]
+    settings: str = ""
+    """ctxtree's resolved hyperparameters and model (JSON) the run trained with; empty for
+    SB3's (the zoo's, fixed here): a ctxtree run is reused only under the same settings."""
 
     @property
     def steps_per_s(self) -> float:
@@ -189,6 +193,13 @@ def run_sb3(setting: Setting, algorithm: str, side: str, seed: int) -> Run:
     )
 
 
+def ctxtree_settings(setting: Setting, algorithm: str) -> str:
+    """The resolved settings a ctxtree run of ``algorithm`` trains with, as stable JSON."""
+    resolved = resolved_settings(setting.job)
+    mine = {"hyperparameters": resolved["hyperparameters"][algorithm], "model": resolved["model"]}
+    return json.dumps(mine, sort_keys=True)
+
+
 def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) -> Run:
     """ctxtree's policy with its defaults, trained in this process."""
     start = time.perf_counter()
@@ -216,6 +227,7 @@ def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) 
         startup_s=built - start,
         eval_s=time.perf_counter() - trained,
         returns=returns.tolist(),
+        settings=ctxtree_settings(setting, algorithm),
     )
 
 
@@ -223,6 +235,10 @@ def learners_of(algorithm: str, architectures: list[str]) -> list[str]:
     """Who races on an algorithm: SB3's two sides and ctxtree's critics (APPO: ctxtree only)."""
     ours = [f"ctxtree-{a}" for a in architectures]
     return ours if algorithm == "appo" else [*SB3_SIDES, *ours]
+
+
+def expected_settings(setting: Setting, algorithm: str, learner: str) -> str:
+    return "" if learner in SB3_SIDES else ctxtree_settings(setting, algorithm)
 
 
 def train_one(setting: Setting, algorithm: str, learner: str, seed: int) -> Run:
@@ -335,7 +351,8 @@ def main() -> None:
         for family, setting in settings.items():
             for algorithm in args.algorithms:
                 for learner in learners_of(algorithm, args.architectures):
-                    if (family, algorithm, learner, seed) in log.runs:
+                    done = log.runs.get((family, algorithm, learner, seed))
+                    if done and done.settings == expected_settings(setting, algorithm, learner):
                         continue
                     run = train_one(setting, algorithm, learner, seed)
                     log.add(run)
@@ -352,7 +369,11 @@ def main() -> None:
         for a in args.algorithms
         for learner in learners_of(a, args.architectures)
     }
-    runs = [r for k, r in log.runs.items() if k in wanted]
+    runs = [
+        r
+        for k, r in log.runs.items()
+        if k in wanted and r.settings == expected_settings(settings[k[0]], k[1], k[2])
+    ]
     summary = summarise(runs)
     verdict = verdicts(summary, args.families)
     ppo = [

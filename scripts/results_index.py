@@ -1,9 +1,14 @@
-"""Write docs/results/README.md: one line per job and algorithm, from each report's CSV.
+"""Write docs/results/README.md: the answer first, then one line per job and algorithm.
 
     python scripts/results_index.py [docs/results]
 
-Reads ``<job>/results_train.csv`` and ``<job>/RUN.md`` of every job directory; the numbers
-are the reports' own (means over training seeds, paired protocol unless marked).
+Reads ``<job>/results_train.csv``, ``<job>/cells_train.csv`` and ``<job>/RUN.md`` of every
+job directory; the numbers are the reports' own (means over training seeds, paired protocol
+unless marked). The answer: ``summary.png`` (algo1 - fair F1 base per setting, the 95%
+interval over seeds, each seed a dot, significant wins and losses counted) and, per tree
+variant, the interquartile mean over settings and seeds of that difference normalised by the
+setting's spread of method means, with rliable's stratified-bootstrap 95% interval
+(``ctxtree.statistics.stratified_bootstrap_iqm``).
 """
 
 from __future__ import annotations
@@ -13,6 +18,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from ctxtree.experiments import answer, plots
+from ctxtree.statistics import stratified_bootstrap_iqm
+
 HEAD = (
     "| job | alg | seeds | env steps / policy | algo1 | base | base F1 | oracle F1 "
     "| base fair F1 | algo1 - base fair F1 [95% over seeds] | seeds above / below base fair F1 "
@@ -20,6 +28,10 @@ HEAD = (
     "| algo1 - oracle F1 | ARI algo1 / direct | run |"
 )
 COLUMNS = HEAD.count("|") - 1
+CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
+"""Settings that cannot tell methods apart: a parameter with no effect (LINK_LENGTH_2), or
+every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
+VARIANTS = ("-earned", "-noprune")
 
 
 def _diff(r: pd.DataFrame, m: str) -> str:
@@ -66,6 +78,43 @@ def _row(job: str, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | N
     return "| " + " | ".join(row) + " |"
 
 
+def _variant(job: str) -> tuple[str, str]:
+    """(setting, tree variant): ``dummy-pendulum-earned`` -> (dummy-pendulum, earned)."""
+    for suffix in VARIANTS:
+        if job.endswith(suffix):
+            return job.removesuffix(suffix), suffix[1:]
+    return job, "paper"
+
+
+def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
+    """The summary plot and, per tree variant, the normalised IQM over settings and seeds."""
+    rows, runs = [], {}
+    for job_dir in jobs:
+        cells = pd.read_csv(job_dir / "cells_train.csv")
+        means = pd.read_csv(job_dir / "results_train.csv")
+        for algo in cells["algorithm"].unique():
+            d = next((x for x in answer.differences(cells, algo) if x.method == "algo1"), None)
+            if d is None:
+                continue
+            rows.append((f"{job_dir.name} ({algo})", [d]))
+            setting, variant = _variant(job_dir.name)
+            spread = means[means["algorithm"] == algo]["value"].agg(lambda v: v.max() - v.min())
+            if setting not in CANNOT_DISCRIMINATE and spread > 0:
+                runs.setdefault(variant, []).append([x / spread for x in d.per_seed])
+    if not rows:
+        return []
+    plots.difference_plot(rows, root / "summary.png", title="algo1 - fair F1 base, per setting")
+    lines = ["## The answer first", "", "![algo1 - fair F1 base per setting](summary.png)", ""]
+    for variant, tasks in sorted(runs.items()):
+        agg = stratified_bootstrap_iqm(tasks)
+        lines.append(
+            f"- **{variant} tree**: IQM of (algo1 - fair F1 base) / the setting's spread of "
+            f"method means = {agg.value:+.3f} [{agg.low:+.3f}, {agg.high:+.3f}] (stratified "
+            f"bootstrap, {agg.n_tasks} settings that can discriminate, {agg.n_runs} runs)"
+        )
+    return [*lines, ""]
+
+
 def main(root: Path) -> None:
     lines = [
         "# Results: the paper's seven settings on this machine",
@@ -79,13 +128,16 @@ def main(root: Path) -> None:
         "significantly above and significantly below the fair base (paired test, p < 0.05), "
         "separately: the rest are ties.",
         "",
-        HEAD,
-        "|" + "---|" * COLUMNS,
     ]
-    for job_dir in sorted(p for p in root.iterdir() if (p / "results_train.csv").exists()):
+    jobs = [
+        p
+        for p in sorted(root.iterdir())
+        if (p / "cells_train.csv").exists()
+        and "algo1" in set(pd.read_csv(p / "results_train.csv")["method"])  # not a pilot
+    ]
+    lines += [*answer_lines(root, jobs), HEAD, "|" + "---|" * COLUMNS]
+    for job_dir in jobs:
         df = pd.read_csv(job_dir / "results_train.csv")
-        if "algo1" not in set(df["method"]):  # a budget pilot (pi_base only)
-            continue
         run = (
             (job_dir / "RUN.md").read_text().strip().splitlines()[-1]
             if (job_dir / "RUN.md").exists()

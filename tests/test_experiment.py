@@ -140,6 +140,7 @@ def test_report_renders_tables_plots_and_index(experiment):
         f"tree_{CELL}.png",
         "groups_ppo.png",
         "learning_ppo.png",
+        "answer_ppo.png",
     }
     for png in pngs:
         pixels = image.imread(png)
@@ -149,6 +150,10 @@ def test_report_renders_tables_plots_and_index(experiment):
     assert all(f"src='{p.name}'" in index for p in pngs)
     md = (report / "report.md").read_text()
     assert "| pi_algo1 |" in md and "Single training seed" in md
+    # the answer first, then what the run trained with (from the run's own record)
+    sections = [line for line in md.splitlines() if line.startswith("## ")]
+    assert sections[:2] == ["## ppo: the answer", "## Trained with"], sections[:3]
+    assert "**algo1 - fair F1 base: " in md and "resolved   ppo: " in md and "code       " in md
 
 
 def test_the_report_renders_in_a_real_browser(experiment):

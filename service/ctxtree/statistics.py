@@ -153,3 +153,41 @@ def weighted_net_gain(
     low, high = np.percentile(boot, [2.5, 97.5])
     p = float(2 * stats.norm.sf(abs(mean) / np.sqrt(var))) if var > 0 else float(mean == 0)
     return PairedComparison(float(mean), p, float(low), float(high))
+
+
+@dataclass(frozen=True)
+class AggregateInterval:
+    """An aggregate over tasks and seeds with its stratified-bootstrap 95% interval."""
+
+    value: float
+    low: float
+    high: float
+    n_tasks: int
+    n_runs: int
+
+
+def iqm(values: ArrayLike) -> float:
+    """Interquartile mean: the mean of the middle 50% (rliable's recommended aggregate)."""
+    return float(stats.trim_mean(np.asarray(values, dtype=np.float64), 0.25))
+
+
+def stratified_bootstrap_iqm(
+    runs_by_task: Sequence[Sequence[float]], *, resamples: int = 5000, seed: int = 0
+) -> AggregateInterval:
+    """IQM over every task's runs, with rliable's stratified bootstrap: each resample draws
+    every task's runs (seeds) with replacement within the task, so no task drops out.
+
+    Args:
+        runs_by_task: one score per run (seed), grouped by task (setting).
+    """
+    tasks = [np.asarray(t, dtype=np.float64) for t in runs_by_task if len(t)]
+    if not tasks:
+        raise ValueError("no runs to aggregate")
+    rng = np.random.default_rng(seed)
+    draws = np.concatenate(
+        [t[rng.integers(0, len(t), size=(resamples, len(t)))] for t in tasks], axis=1
+    )
+    boot = stats.trim_mean(draws, 0.25, axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    all_runs = np.concatenate(tasks)
+    return AggregateInterval(iqm(all_runs), float(low), float(high), len(tasks), len(all_runs))

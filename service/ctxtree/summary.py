@@ -19,7 +19,11 @@ def _dist(spec: RangeSpec) -> str:
 
 def hyperparameter_lines(job: JobConfig) -> list[str]:
     """The resolved hyperparameters of each algorithm the job trains (defaults filled in)."""
-    resolved = resolved_settings(job)
+    return resolved_lines(resolved_settings(job))
+
+
+def resolved_lines(resolved: dict) -> list[str]:
+    """One line per algorithm's resolved hyperparameters, and one for the model."""
     lines = []
     for algo, values in resolved["hyperparameters"].items():
         text = ", ".join(

@@ -1,5 +1,6 @@
 """The report's figures (matplotlib, Agg): context scatter (Figs. 5/6), training curves
-(Fig. 7), the cluster tree, and per-group returns by method."""
+(Fig. 7), the cluster tree, per-group returns by method, and each method's difference from
+the fair F1 base."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.experiments.answer import Difference
 from ctxtree.experiments.curves import clean_history, majority_group
 from ctxtree.experiments.methods import MethodName
 from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState
@@ -234,4 +236,42 @@ def group_bars(groups: pd.DataFrame, path: Path, *, title: str) -> Path:
     ax.set(title=title, ylabel="mean return (paired protocol)")
     ax.legend(fontsize=8, title="true group")
     ax.grid(axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def difference_plot(rows: list[tuple[str, list[Difference]]], path: Path, *, title: str) -> Path:
+    """Each row's difference from the fair F1 base: mean and 95% interval over seeds (bar),
+    each seed a grey dot; algo1's rows say how many seeds were significant wins and losses.
+
+    Args:
+        rows: (row label, that row's differences) in order; a row per method of one
+            comparison, or one algo1 row per setting.
+    """
+    flat = [(name, d) for name, ds in rows for d in ds]
+    fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.42 * len(flat)))
+    for y, (_, d) in enumerate(flat):
+        lo = d.mean - d.low if not np.isnan(d.low) else 0.0
+        hi = d.high - d.mean if not np.isnan(d.high) else 0.0
+        colour = "black" if d.method == "algo1" else "tab:grey"
+        ax.errorbar(d.mean, y, xerr=[[lo], [hi]], fmt="o", color=colour, capsize=4, ms=6)
+        ax.scatter(d.per_seed, [y + 0.18] * len(d.per_seed), s=12, color="tab:grey", zorder=3)
+        if d.wins is not None and d.losses is not None:
+            ax.annotate(
+                f"{d.wins} up / {d.losses} down",
+                (d.mean, y + 0.42),
+                fontsize=7,
+                ha="center",
+                color=(
+                    "tab:green"
+                    if d.wins > d.losses
+                    else "tab:red"
+                    if d.losses > d.wins
+                    else "tab:grey"
+                ),
+            )
+    ax.axvline(0, color="tab:red", lw=1, ls="--")
+    ax.set_yticks(range(len(flat)), [name for name, _ in flat], fontsize=8)
+    ax.invert_yaxis()
+    ax.set(title=title, xlabel="difference from the fair F1 base (return; 95% over seeds)")
+    ax.grid(axis="x", alpha=0.3)
     return _save(fig, path)

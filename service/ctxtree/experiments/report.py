@@ -18,7 +18,7 @@ import pandas as pd
 import pyarrow.fs as pafs
 
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.experiments import plots
+from ctxtree.experiments import answer, plots
 from ctxtree.experiments.analysis import (
     ExperimentData,
     cell_rows,
@@ -28,10 +28,12 @@ from ctxtree.experiments.analysis import (
 )
 from ctxtree.experiments.curves import flattening_budget, method_curves, tree_labels
 from ctxtree.experiments.html_page import page
+from ctxtree.experiments.markdown import md_table
 from ctxtree.experiments.methods import MethodName, label, ordered
-from ctxtree.run_dir import JOB_FILE, resolve
-from ctxtree.tree.prune import net_gain
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.experiments.prune_text import prune_summary
+from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, resolve
+from ctxtree.summary import resolved_lines
+from ctxtree.tree.store import TreeStore
 
 
 class Section(NamedTuple):
@@ -59,22 +61,6 @@ COLUMNS = {
     "env_steps": "env steps",
     "wall_s": "trial s",
 }
-
-
-def _num(x, digits: int = 2) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "-"
-    if isinstance(x, float | np.floating):
-        return f"{x:,.{digits}f}"
-    return str(x)
-
-
-def md_table(df: pd.DataFrame) -> str:
-    """A pipe table (strings as they are, floats with 2 decimals)."""
-    head = "| " + " | ".join(map(str, df.columns)) + " |"
-    rule = "|" + "|".join("---" for _ in df.columns) + "|"
-    body = ["| " + " | ".join(_num(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join([head, rule, *body])
 
 
 def display_table(summary: pd.DataFrame) -> pd.DataFrame:
@@ -222,8 +208,38 @@ def _render(store: TreeStore, report: Path) -> Path:
     return index
 
 
+def _answer_sections(cells: pd.DataFrame, report: Path) -> list[Section]:
+    """First in the report: per algorithm, every method against the fair F1 base."""
+    sections = []
+    for algo in cells["algorithm"].unique():
+        diffs = answer.differences(cells, algo)
+        if not diffs:
+            continue
+        rows = [(label(d.method), [d]) for d in diffs]
+        png = plots.difference_plot(
+            rows, report / f"answer_{algo}.png", title=f"{algo}: each method - fair F1 base"
+        )
+        sections.append(Section(f"{algo}: the answer", answer.answer_line(diffs), [png.name]))
+    return sections
+
+
+def _trained_with(store: TreeStore) -> Section:
+    """The resolved hyperparameters the run recorded (job.json), and its provenance."""
+    stored = store.run.read_json(JOB_FILE)
+    if "resolved" not in stored:
+        return Section("Trained with", "Not recorded: the run predates provenance records.", [])
+    lines = resolved_lines(stored["resolved"])
+    if store.run.exists(PROVENANCE_FILE):
+        prov = store.run.read_json(PROVENANCE_FILE)
+        packages = ", ".join(f"{k} {v}" for k, v in sorted(prov["packages"].items()))
+        lines += [f"code       {prov['commit']}", f"packages   {packages}"]
+    return Section("Trained with", "```\n" + "\n".join(lines) + "\n```", [])
+
+
 def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -> list[Section]:
-    sections: list[Section] = []
+    cells = cell_rows(data)
+    cells.to_csv(report / "cells_train.csv", index=False)
+    sections = [*_answer_sections(cells, report), _trained_with(store)]
     splits = sorted(data.episodes["split"].unique(), key=lambda s: s != "train")
     for split in splits:
         summary = summary_table(data, split)
@@ -233,7 +249,6 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
             if int(s["seeds"].max()) == 1:
                 body += "\n\n**Single training seed**: no interval over seeds; claims hold for it."
             sections.append(Section(f"{algo}, {split.replace('_', '-')} contexts", body, []))
-    cell_rows(data).to_csv(report / "cells_train.csv", index=False)
     groups = group_table(data)
     groups.to_csv(report / "groups_train.csv", index=False)
     for algo, g in groups.groupby("algorithm", sort=False):
@@ -323,64 +338,6 @@ def _cell_sections(
         )
         body = prune_summary(state)
     return [Section(f"cell {cell}: clusters, training curves, tree", body, images)]
-
-
-def prune_summary(state: TreeState) -> str:
-    """Each judged split (tree.prune): its children against the alternative, kept or undone,
-    each split's net gain, and the env steps the undone children spent."""
-    judged = [n for n in state.nodes.values() if n.vs_parent is not None]
-    if not judged:
-        return ""
-    rows = [
-        {
-            "child": n.node_id,
-            "parent": n.parent_id,
-            "contexts": n.n_contexts,
-            "judged at (env steps)": n.judged_steps,
-            "child - alternative": n.vs_parent,
-            "95% CI": f"[{n.vs_parent_low:,.3g}, {n.vs_parent_high:,.3g}]",
-            "p": n.vs_parent_p,
-            "split": _fate(n),
-        }
-        for n in sorted(judged, key=lambda n: n.node_id)
-    ]
-    text = (
-        "Splits judged against their alternative (the parent as it stands, or continued for "
-        "the children's env steps; paired episodes on the child's contexts):\n\n"
-    )
-    text += md_table(pd.DataFrame(rows))
-    text += "\n\nNet gain of each judged split (children's differences weighted by contexts): "
-    text += "; ".join(_net_gain_text(state, p, judged) for p in sorted(_parents(judged))) + "."
-    undone = [n for n in judged if _fate(n) != "kept"]
-    if undone:
-        parents = sorted({n.parent_id for n in undone if n.parent_id})
-        text += (
-            f"\n\nUndone: {len(undone)} child(ren) of {len(parents)} split(s) "
-            f"({', '.join(parents)}); their {sum(n.env_steps for n in undone):,} env steps "
-            "were spent without being used."
-        )
-    return text
-
-
-def _parents(judged: list[NodeRecord]) -> set[str]:
-    return {n.parent_id for n in judged if n.parent_id}
-
-
-def _fate(node: NodeRecord) -> str:
-    """What a judged child became: kept, or undone (whole split, or this child alone)."""
-    if node.status == NodeStatus.PRUNED:
-        return "undone"
-    return f"undone (acts with {node.acts_with})" if node.acts_with else "kept"
-
-
-def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -> str:
-    parent = state.nodes[parent_id]
-    if parent.net_gain is None:  # judged before the net gain was stored
-        return f"{parent_id}: {net_gain([n for n in judged if n.parent_id == parent_id]):+,.3g}"
-    return (
-        f"{parent_id}: {parent.net_gain:+,.3g} [{parent.net_gain_low:+,.3g}, "
-        f"{parent.net_gain_high:+,.3g}]"
-    )
 
 
 def _tree_sections(store: TreeStore, report: Path, *, title: str) -> list[Section]:

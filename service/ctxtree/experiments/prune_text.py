@@ -1,0 +1,68 @@
+"""The prune decisions of a tree as report text: each judged split, its children against the
+alternative, kept or undone, and the net gain it was decided on."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from ctxtree.experiments.markdown import md_table
+from ctxtree.tree.prune import net_gain
+from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+
+
+def prune_summary(state: TreeState) -> str:
+    """Each judged split (tree.prune): its children against the alternative, kept or undone,
+    each split's net gain, and the env steps the undone children spent."""
+    judged = [n for n in state.nodes.values() if n.vs_parent is not None]
+    if not judged:
+        return ""
+    rows = [
+        {
+            "child": n.node_id,
+            "parent": n.parent_id,
+            "contexts": n.n_contexts,
+            "judged at (env steps)": n.judged_steps,
+            "child - alternative": n.vs_parent,
+            "95% CI": f"[{n.vs_parent_low:,.3g}, {n.vs_parent_high:,.3g}]",
+            "p": n.vs_parent_p,
+            "split": _fate(n),
+        }
+        for n in sorted(judged, key=lambda n: n.node_id)
+    ]
+    text = (
+        "Splits judged against their alternative (the parent as it stands, or continued for "
+        "the children's env steps; paired episodes on the child's contexts):\n\n"
+    )
+    text += md_table(pd.DataFrame(rows))
+    text += "\n\nNet gain of each judged split (children's differences weighted by contexts): "
+    text += "; ".join(_net_gain_text(state, p, judged) for p in sorted(_parents(judged))) + "."
+    undone = [n for n in judged if _fate(n) != "kept"]
+    if undone:
+        parents = sorted({n.parent_id for n in undone if n.parent_id})
+        text += (
+            f"\n\nUndone: {len(undone)} child(ren) of {len(parents)} split(s) "
+            f"({', '.join(parents)}); their {sum(n.env_steps for n in undone):,} env steps "
+            "were spent without being used."
+        )
+    return text
+
+
+def _parents(judged: list[NodeRecord]) -> set[str]:
+    return {n.parent_id for n in judged if n.parent_id}
+
+
+def _fate(node: NodeRecord) -> str:
+    """What a judged child became: kept, or undone (whole split, or this child alone)."""
+    if node.status == NodeStatus.PRUNED:
+        return "undone"
+    return f"undone (acts with {node.acts_with})" if node.acts_with else "kept"
+
+
+def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -> str:
+    parent = state.nodes[parent_id]
+    if parent.net_gain is None:  # judged before the net gain was stored
+        return f"{parent_id}: {net_gain([n for n in judged if n.parent_id == parent_id]):+,.3g}"
+    return (
+        f"{parent_id}: {parent.net_gain:+,.3g} [{parent.net_gain_low:+,.3g}, "
+        f"{parent.net_gain_high:+,.3g}]"
+    )
