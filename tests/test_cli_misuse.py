@@ -151,3 +151,21 @@ def test_run_on_a_damaged_run_directory_is_refused_before_anything_starts(
     err = _refused(capsys, "run", str(JOBS / "demo-toy.yaml"), "--run-dir", str(run_dir))
     assert ("stored file" in err or "--run-dir" in err) and str(run_dir) in err, err
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == before
+
+
+def test_quiet_keeps_warnings_only_and_verbose_adds_debug_lines(capsys):
+    """Progress goes through logging: -q hides it, a warning still shows, with its prefix."""
+    import logging
+
+    from ctxtree.cli import main
+    from ctxtree.console import configure, log
+
+    assert main(["-q", "validate", str(JOBS / "demo-toy.yaml")]) == 0
+    log("a progress line")
+    log("a warning line", level=logging.WARNING)
+    err = capsys.readouterr().err
+    assert "a progress line" not in err and "] warning: a warning line" in err
+    configure(logging.DEBUG)
+    log("a debug line", level=logging.DEBUG)
+    assert "a debug line" in capsys.readouterr().err
+    configure()

@@ -13,6 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "service" / "ctxtree"
 LAYERS: dict[str, int] = {
     "config": 0,
     "console": 0,
+    "faults": 0,
     "interrupts": 0,
     "provenance": 1,
     "integrity": 1,

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from ctxtree.config import ConfigError
+from ctxtree.console import configure
 
 if TYPE_CHECKING:
     from ctxtree.config import JobConfig
@@ -245,6 +246,9 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ctxtree", description="Contextual RL with value-embedding clustering on Ray."
     )
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
+    noise.add_argument("-v", "--verbose", action="store_true", help="also debug lines")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("validate", help="check a job file; print a one-screen summary")
     p.add_argument("job", help="job YAML file")
@@ -339,6 +343,7 @@ def _quiet_libraries() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
     args = _parser().parse_args(argv)
+    configure(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
     _quiet_libraries()
     func: Callable[[argparse.Namespace], int] = args.func
     try:

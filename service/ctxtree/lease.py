@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import socket
 import threading
@@ -139,7 +140,7 @@ def acquire(run: RunDir, *, command: str, take_over: bool = False) -> Lease:
                 "without a heartbeat)",
             )
         why = "taken over (--take-over)" if take_over and not stale else "stale"
-        log(f"lease on {run.uri} {why}, was {held.describe()}")
+        log(f"lease on {run.uri} {why}, was {held.describe()}", level=logging.WARNING)
         with contextlib.suppress(FileNotFoundError, OSError):
             run.fs.delete_file(run.path(LEASE_FILE))
     raise ConfigError("--run-dir", run.uri, "could not take its lease (another writer races)")
@@ -158,7 +159,7 @@ def _beat(run: RunDir, lease: Lease, stop: threading.Event) -> None:
     while not stop.wait(HEARTBEAT_S):
         held = read_lease(run)
         if held is None or held.token != lease.token:
-            log(f"lease on {run.uri} lost: another writer took it over")
+            log(f"lease on {run.uri} lost: another writer took it over", level=logging.WARNING)
             return
         with contextlib.suppress(OSError, ConfigError):
             run.write_json(LEASE_FILE, {**asdict(lease), "heartbeat": time.time()})

@@ -68,6 +68,19 @@ def resolved_settings(job: JobConfig) -> dict[str, Any]:
     }
 
 
+def resolved_lines(resolved: dict) -> list[str]:
+    """One line per algorithm's resolved hyperparameters, and one for the model."""
+    lines = []
+    for algo, values in resolved["hyperparameters"].items():
+        text = ", ".join(
+            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items()
+        )
+        lines.append(f"resolved   {algo}: {text}")
+    model = resolved["model"]
+    lines.append(f"model      {', '.join(f'{k} {v}' for k, v in model.items())}")
+    return lines
+
+
 def settings_hash(job: JobConfig) -> str:
     """The hash a run directory binds to: the job as written and its resolved settings."""
     blob = json.dumps(

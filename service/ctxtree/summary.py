@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ctxtree.config import JobConfig, RangeSpec
-from ctxtree.provenance import resolved_settings, settings_hash
+from ctxtree.provenance import resolved_lines, resolved_settings, settings_hash
 
 
 def _dist(spec: RangeSpec) -> str:
@@ -20,19 +20,6 @@ def _dist(spec: RangeSpec) -> str:
 def hyperparameter_lines(job: JobConfig) -> list[str]:
     """The resolved hyperparameters of each algorithm the job trains (defaults filled in)."""
     return resolved_lines(resolved_settings(job))
-
-
-def resolved_lines(resolved: dict) -> list[str]:
-    """One line per algorithm's resolved hyperparameters, and one for the model."""
-    lines = []
-    for algo, values in resolved["hyperparameters"].items():
-        text = ", ".join(
-            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items()
-        )
-        lines.append(f"resolved   {algo}: {text}")
-    model = resolved["model"]
-    lines.append(f"model      {', '.join(f'{k} {v}' for k, v in model.items())}")
-    return lines
 
 
 def job_summary(job: JobConfig) -> str:

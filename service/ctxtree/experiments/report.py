@@ -31,8 +31,8 @@ from ctxtree.experiments.html_page import page
 from ctxtree.experiments.markdown import md_table
 from ctxtree.experiments.methods import MethodName, label, ordered
 from ctxtree.experiments.prune_text import prune_summary
+from ctxtree.provenance import resolved_lines
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, resolve
-from ctxtree.summary import resolved_lines
 from ctxtree.tree.store import TreeStore
 
 

@@ -34,6 +34,7 @@ from ray.tune import Checkpoint
 from ctxtree.config import JobConfig
 from ctxtree.config.training import Architecture
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.faults import fail_if_injected
 from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
 from ctxtree.training.policy import load_module, require_checkpoint
 from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
@@ -41,8 +42,6 @@ from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, Tree
 CHECKPOINT_EVERY = 5
 CURVE_FILE = "curve.json"
 """In every trial checkpoint: the rows reported so far, across restores."""
-# Fault injection for tests and drills: comma-separated node ids whose trials raise at start.
-FAULT_ENV = "CTXTREE_FAULT_NODES"
 # Buffers that describe the child's own data and must not come from the parent.
 OWN_BUFFERS = ("context_norm.", "state_moment")
 
@@ -240,8 +239,7 @@ def train_node(
     plan = plans.plan(config["node_id"])
     if plan is None:
         return
-    if plan.node_id in os.environ.get(FAULT_ENV, "").split(","):
-        raise RuntimeError(f"fault injected into node {plan.node_id} ({FAULT_ENV})")
+    fail_if_injected(plan.node_id)
     extra = {
         "node_id": plan.node_id,
         "trial_start": time.time(),
