@@ -25,7 +25,7 @@ HEAD = (
     "| job | alg | seeds | env steps / policy | algo1 | base | base F1 | oracle F1 "
     "| base fair F1 | algo1 - base fair F1 [95% over seeds] | seeds above / below base fair F1 "
     "(paired p < 0.05) | critic share | clustering share "
-    "| algo1 - oracle F1 | ARI algo1 / direct | run |"
+    "| algo1 - oracle F1 | ARI algo1 / direct | undone children's env steps / tree's | run |"
 )
 COLUMNS = HEAD.count("|") - 1
 CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
@@ -58,7 +58,20 @@ def _wins_losses(cells: pd.DataFrame | None, algo: str, method: str) -> str:
     return f"{up} / {down} of {len(c)}"
 
 
-def _row(job: str, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | None) -> str:
+def _undone(job_dir: Path, algo: str) -> str:
+    """Env steps of children judged and undone, over all the tree's, summed over seeds."""
+    path = job_dir / "tree_spend.csv"
+    if not path.exists():
+        return "-"
+    spend = pd.read_csv(path)
+    spend = spend[spend["cell"].str.startswith(f"{algo}-")]
+    if spend.empty or spend["tree_env_steps"].sum() == 0:
+        return "-"
+    share = spend["undone_env_steps"].sum() / spend["tree_env_steps"].sum()
+    return f"{spend['undone_env_steps'].sum():,} ({share:.0%})"
+
+
+def _row(job_dir: Path, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | None) -> str:
     """One line: values, the compute- and critic-matched verdict and the gain's shares."""
     r = g.set_index("method")
 
@@ -71,10 +84,11 @@ def _row(job: str, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | N
         critic, clustering = f"{total - rest:,.1f}", f"{rest:,.1f}"
     direct = next((m for m in ("direct", "direct-f1") if m in r.index), None)
     ari = f"{r.loc['algo1', 'ari']:.2f}" + (f" / {r.loc[direct, 'ari']:.2f}" if direct else "")
-    row = [job, algo, str(int(r.loc["algo1", "seeds"])), f"{int(r.loc['base', 'env_steps']):,}"]
+    row = [job_dir.name, algo, str(int(r.loc["algo1", "seeds"]))]
+    row += [f"{int(r.loc['base', 'env_steps']):,}"]
     row += [val(m) for m in ("algo1", "base", "base-f1", "oracle-f1", "base_fair-f1")]
     row += [_diff(r, "base_fair-f1"), _wins_losses(cells, algo, "base_fair-f1")]
-    row += [critic, clustering, _diff(r, "oracle-f1"), ari, run]
+    row += [critic, clustering, _diff(r, "oracle-f1"), ari, _undone(job_dir, algo), run]
     return "| " + " | ".join(row) + " |"
 
 
@@ -146,7 +160,7 @@ def main(root: Path) -> None:
         cells_csv = job_dir / "cells_train.csv"
         cells = pd.read_csv(cells_csv) if cells_csv.exists() else None
         for algo, g in df.groupby("algorithm", sort=False):
-            lines.append(_row(job_dir.name, algo, g, run.replace("|", "/"), cells))
+            lines.append(_row(job_dir, algo, g, run.replace("|", "/"), cells))
     out = root / "README.md"
     text = out.read_text() if out.exists() else ""
     notes = text[text.index("<!-- notes -->") :] if "<!-- notes -->" in text else "<!-- notes -->\n"

@@ -66,3 +66,15 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
         f"{parent_id}: {parent.net_gain:+,.3g} [{parent.net_gain_low:+,.3g}, "
         f"{parent.net_gain_high:+,.3g}]"
     )
+
+
+def spend_row(state: TreeState) -> dict[str, int]:
+    """What a tree spent, and how much of it went to children judged and then undone."""
+    judged = [n for n in state.nodes.values() if n.vs_parent is not None]
+    undone = [n for n in judged if _fate(n) != "kept"]
+    return {
+        "tree_env_steps": sum(n.env_steps for n in state.nodes.values()),
+        "undone_env_steps": sum(n.env_steps for n in undone),
+        "judged_children": len(judged),
+        "undone_children": len(undone),
+    }

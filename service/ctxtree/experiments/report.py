@@ -30,10 +30,10 @@ from ctxtree.experiments.curves import flattening_budget, method_curves, tree_la
 from ctxtree.experiments.html_page import page
 from ctxtree.experiments.markdown import md_table
 from ctxtree.experiments.methods import MethodName, label, ordered
-from ctxtree.experiments.prune_text import prune_summary
+from ctxtree.experiments.prune_text import prune_summary, spend_row
 from ctxtree.provenance import resolved_lines
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, resolve
-from ctxtree.tree.store import TreeStore
+from ctxtree.tree.store import TreeState, TreeStore
 
 
 class Section(NamedTuple):
@@ -260,7 +260,18 @@ def _experiment_sections(data: ExperimentData, store: TreeStore, report: Path) -
     contexts = store.read_contexts()
     for cell in data.cells:
         sections += _cell_sections(data, store, contexts, report, cell)
+    _tree_spend(data, store).to_csv(report / "tree_spend.csv", index=False)
     return sections
+
+
+def _tree_spend(data: ExperimentData, store: TreeStore) -> pd.DataFrame:
+    """Per cell: the tree's env steps and those of the children judged and then undone."""
+    rows = []
+    for cell in data.cells:
+        algo1 = TreeStore(store.run.cell(cell).child("algo1"))
+        if algo1.has_tree():
+            rows.append({"cell": cell} | spend_row(algo1.read_tree()))
+    return pd.DataFrame(rows, columns=["cell", *spend_row(TreeState()).keys()])
 
 
 def _curve_sections(data: ExperimentData, store: TreeStore, report: Path) -> list[Section]:
