@@ -86,6 +86,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--variant", action="append", help="NAME:k=v k=v ... (required)")
+    parser.add_argument("--name", help="result name (default defaults_sweep_FAMILY_ALGORITHM)")
     args = parser.parse_args()
     if args.smoke:
         args.family, args.steps, args.seeds, args.episodes = "cartpole", 2000, [0], 4
@@ -124,7 +125,7 @@ def main() -> None:
         else 1.0
     )
     write_result(
-        name=f"defaults_sweep_{args.family}_{args.algorithm}",
+        name=args.name or f"defaults_sweep_{args.family}_{args.algorithm}",
         metric=f"median steps/s of variant '{first}' over '{others[0] if others else first}'; "
         "every variant's steps/s and paired greedy return per seed in details",
         value=round(ratio, 3),

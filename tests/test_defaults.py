@@ -19,7 +19,10 @@ def test_family_and_algorithm_entries_override_the_general_ones():
     cartpole = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "cartpole")
     assert cartpole.minibatch_size == DEFAULTS[("cartpole", "ppo")]["minibatch_size"]
     pendulum = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "pendulum")
-    assert pendulum.minibatch_size == DEFAULTS[("pendulum", "*")]["minibatch_size"]
+    assert pendulum.minibatch_size == DEFAULTS[("pendulum", "ppo")]["minibatch_size"]
+    assert pendulum.gamma == DEFAULTS[("pendulum", "ppo")]["gamma"]  # (pendulum, ppo) last
+    appo = resolve_hyperparameters(TrainingConfig(algorithm="appo"), "pendulum")
+    assert appo.minibatch_size == DEFAULTS[("pendulum", "*")]["minibatch_size"]
     a2c = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "cartpole")
     assert a2c.lr == DEFAULTS[("*", "a2c")]["lr"] and a2c.minibatch_size is None
     assert a2c.num_epochs == 1

@@ -60,6 +60,18 @@ DEFAULTS: dict[tuple[str, str], dict[str, float]] = {
     # Pendulum, 200k steps: 16 copies with 128-row minibatches 3256 steps/s, -1007, against
     # 4 copies and 64 rows 1200 steps/s, -1040.
     ("pendulum", "*"): {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 128, "num_epochs": 6},
+    # Pendulum PPO, 200k steps, seeds 0-2 of the job's own contexts (never the peer bench's
+    # 10-14; bench/results/defaults_sweep_pendulum_ppo*.json): rl-zoo's gamma 0.9 and lambda
+    # 0.95 with lr 1e-3 and 10 epochs of 256-row minibatches reached -972 (mean of 3) at about
+    # the old speed, where gamma 0.95 / lambda 0.1 / 6 epochs of 128 rows reached -1079,
+    # gamma 0.9 / lambda 0.95 alone -1014, and 128-row minibatches -968 at 0.65x the speed.
+    ("pendulum", "ppo"): {
+        "gamma": 0.9,
+        "lambda_": 0.95,
+        "lr": 1e-3,
+        "num_epochs": 10,
+        "minibatch_size": 256,
+    },
     # A2C on Pendulum got worse with more copies and larger batches (-1683 to -1755 vs -1502).
     ("pendulum", "a2c"): {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
     # The Figure 2 toy keeps 4 copies and 128-row minibatches: its embedding tests (ARI >= 0.9
