@@ -49,10 +49,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 import torch
 
+from ctxtree.config.defaults import resolve_hyperparameters
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
-from ctxtree.provenance import resolved_settings
 from ctxtree.ray_session import start_ray
 from ctxtree.statistics import interval_over_seeds
 from ctxtree.training.algorithm import build_algorithm_config, train_policy
@@ -195,9 +195,11 @@ def run_sb3(setting: Setting, algorithm: str, side: str, seed: int) -> Run:
 
 def ctxtree_settings(setting: Setting, algorithm: str) -> str:
     """The resolved settings a ctxtree run of ``algorithm`` trains with, as stable JSON."""
-    resolved = resolved_settings(setting.job)
-    mine = {"hyperparameters": resolved["hyperparameters"][algorithm], "model": resolved["model"]}
-    return json.dumps(mine, sort_keys=True)
+    training = setting.job.training.model_copy(update={"algorithm": algorithm})
+    hyper = asdict(resolve_hyperparameters(training, setting.job.env.family))
+    return json.dumps(
+        {"hyperparameters": hyper, "model": training.model.model_dump()}, sort_keys=True
+    )
 
 
 def run_ctxtree(setting: Setting, algorithm: str, architecture: str, seed: int) -> Run:
@@ -338,6 +340,9 @@ def main() -> None:
     parser.add_argument("--algorithms", nargs="+", default=["ppo", "a2c", "appo"])
     parser.add_argument("--architectures", nargs="+", default=["f1"], choices=["f1", "f0"])
     parser.add_argument("--name", default="peer_sb3", help="result file bench/results/NAME.json")
+    parser.add_argument(
+        "--no-train", action="store_true", help="summarise the runs logged so far, train none"
+    )
     args = parser.parse_args()
     episodes = EPISODES
     if args.smoke:
@@ -346,8 +351,9 @@ def main() -> None:
     settings = {f: Setting(f, budget=budgets[f], episodes=episodes) for f in args.families}
     log_dir = results_dir(smoke=True) if args.smoke else ROOT / "bench" / "runs"
     log = RunLog(log_dir / f"{args.name}.jsonl", budgets=budgets, episodes=episodes)
-    start_ray()
-    for seed in args.seeds:
+    if not args.no_train:
+        start_ray()
+    for seed in [] if args.no_train else args.seeds:
         for family, setting in settings.items():
             for algorithm in args.algorithms:
                 for learner in learners_of(algorithm, args.architectures):
@@ -381,7 +387,8 @@ def main() -> None:
         for f in args.families
         if "vs_sb3-identical" in summary.get(f"{f}/ppo", {}).get("ctxtree-f1", {})
     ]
-    print(json.dumps(verdict, indent=1))
+    complete = len(runs) == len(wanted)
+    print(json.dumps(verdict, indent=1), f"\n{len(runs)} of {len(wanted)} runs", flush=True)
     path = write_result(
         name=args.name,
         metric="ctxtree PPO (F1) env steps/s over SB3 PPO's on the identical numpy vector env, "
@@ -390,8 +397,10 @@ def main() -> None:
         unit="x",
         target="PPO >= 3x and A2C >= 2x SB3's steps/s on the identical env; return >= SB3's "
         "(95% interval over seeds not below 0); APPO within 10% of ctxtree PPO's return",
-        passed=verdict["all_met"],
+        passed=verdict["all_met"] and complete,
         details={
+            "complete": complete,
+            "runs_done": f"{len(runs)} of {len(wanted)}",
             "seeds": args.seeds,
             "context_seed": CONTEXT_SEED,
             "budgets": budgets,

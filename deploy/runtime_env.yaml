@@ -17,3 +17,5 @@ env_vars:
   MKL_NUM_THREADS: "1"
   RAY_USAGE_STATS_ENABLED: "0"
   SDL_VIDEODRIVER: "dummy"    # CARL initialises pygame's display at import
+  RAY_JOB_STOP_WAIT_TIME_S: "30"  # `ray job stop`: SIGTERM, then SIGKILL after this (Ray's
+                                  # default 3 s is shorter than a clean stop's checkpoints)

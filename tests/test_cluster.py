@@ -102,9 +102,9 @@ def _job_id(out: str) -> str:
     return next(w.strip("'") for w in out.split() if w.strip("'").startswith("raysubmit_"))
 
 
-def _submit_until_the_children_train(env, run_dir: Path) -> str:
+def _submit_until_the_children_train(env, run_dir: Path, *extra: str) -> str:
     """Submit without waiting, return the job id once the root's children are training."""
-    first = _submit(env, run_dir, "--no-wait")
+    first = _submit(env, run_dir, "--no-wait", *extra)
     assert first.returncode == 0, first.stderr[-2000:]
     job_id = _job_id(first.stdout + first.stderr)
     _wait_for_the_children(run_dir)
@@ -156,10 +156,13 @@ def test_requests_without_the_token_are_refused(cluster):
     assert "token" in (proc.stdout + proc.stderr).lower()
 
 
-def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path):
+def test_job_stop_ends_like_ctrl_c_and_resubmitting_resumes(cluster, tmp_path):
+    """`ray job stop` sends SIGTERM: with the stop wait of deploy/runtime_env.yaml the run
+    stops as on Ctrl-C (one line, no traceback), its tree valid; resubmitting resumes."""
     _, env = cluster
     run_dir = tmp_path / "run"
-    job_id = _submit_until_the_children_train(env, run_dir)
+    wait = json.dumps({"env_vars": {"RAY_JOB_STOP_WAIT_TIME_S": "30"}})
+    job_id = _submit_until_the_children_train(env, run_dir, "--runtime-env-json", wait)
     live = subprocess.run(
         [sys.executable, "-m", "ctxtree", "status", str(run_dir)],
         cwd=ROOT,
@@ -171,6 +174,11 @@ def test_job_stop_leaves_a_valid_tree_and_resubmitting_resumes(cluster, tmp_path
     assert "running" in live and "0.1" in live, live
     stop = _ray(env, "job", "stop", job_id, timeout=180)
     assert stop.returncode == 0, stop.stderr[-2000:]
+    logs = _ray(env, "job", "logs", job_id, timeout=120).stdout
+    assert "interrupted (SIGTERM) after" in logs and "resume with: ctxtree run" in logs, logs[
+        -3000:
+    ]
+    assert "Traceback" not in logs, logs[-3000:]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert nodes.loc["0", "status"] == "done" and set(nodes.status) <= {"done", "pending"}
     root = nodes.loc["0"]
