@@ -363,13 +363,13 @@ def test_a_small_clusters_children_train_while_its_large_sibling_still_does(tmp_
     """Siblings train side by side, and there is no level barrier: the 40-context child's
     children start before the 160-context child (four times its budget) is done.
 
-    The root's budget is twice the job's so that the large child trains for longer than the
+    The root's budget is three times the job's so that the large child trains for longer than the
     second trial process takes to start (about 7 s on 2 CPUs: its imports and first build,
     bench/results/node_overhead.json); at the job's 20k the small child's children could
     start only just after it, and the test would measure that start-up, not the schedule."""
     run_dir = tmp_path / "run"
     job = str(JOBS / "unbalanced-toy.yaml")
-    proc = _ctxtree("run", job, "--run-dir", str(run_dir), "--set", "training.env_steps=40000")
+    proc = _ctxtree("run", job, "--run-dir", str(run_dir), "--set", "training.env_steps=60000")
     _, err = proc.communicate(timeout=900)
     assert proc.returncode == 0, err[-3000:]
     nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
