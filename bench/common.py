@@ -7,6 +7,7 @@ import datetime as dt
 import json
 import os
 import platform
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -15,6 +16,11 @@ from typing import Any
 RESULTS = Path(__file__).resolve().parent / "results"
 RESULTS_ENV = "BENCH_RESULTS_DIR"
 """Where records go instead of bench/results/ (the smoke test sets it)."""
+
+
+def min_median(samples: list[float]) -> dict[str, float]:
+    """The repeats of one measurement as ``{"min", "median"}`` (rounded to 0.1)."""
+    return {"min": round(min(samples), 1), "median": round(statistics.median(samples), 1)}
 
 
 def bench_parser(doc: str | None) -> argparse.ArgumentParser:

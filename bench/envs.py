@@ -14,7 +14,6 @@ peer bench's identical-env side step.
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -36,7 +35,7 @@ from ctxtree.envs.contexts import sample_contexts
 from ctxtree.envs.registry import make_vector_env
 from ctxtree.job import load_job
 
-from common import bench_parser, write_result
+from common import bench_parser, min_median, write_result
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 CARL = {
@@ -174,10 +173,7 @@ def main() -> None:
         args.steps, args.repeats = 200, 1
     families = ["pendulum", "cartpole", "acrobot", "asset_allocation"]
     samples = measure(families, args.steps, args.repeats)
-    table = {
-        k: {"min": round(min(v), 1), "median": round(statistics.median(v), 1)}
-        for k, v in samples.items()
-    }
+    table = {k: min_median(v) for k, v in samples.items()}
     overhead = {}
     for family in CARL:
         for mode in ("single", "vector8"):

@@ -20,7 +20,6 @@ torch.set_num_threads(1)).
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from pathlib import Path
 
@@ -40,7 +39,7 @@ from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
 
-from common import bench_parser, write_result
+from common import bench_parser, min_median, write_result
 
 torch.set_num_threads(1)
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "dummy-cartpole.yaml"
@@ -115,14 +114,7 @@ def main() -> None:
         for v in VARIANTS:
             samples[v].append(measure(v, job, contexts, args.iterations))
             print(f"{v:<12} {samples[v][-1]:8.0f} env steps/s", flush=True)
-    table = {
-        v: {
-            "min": round(min(s), 1),
-            "median": round(statistics.median(s), 1),
-            "all": [round(x, 1) for x in s],
-        }
-        for v, s in samples.items()
-    }
+    table = {v: min_median(s) | {"all": [round(x, 1) for x in s]} for v, s in samples.items()}
     ratio = table["ppo-f1-std"]["median"] / table["ppo-default-std"]["median"]
     ratio_sep = table["ppo-f1-std"]["median"] / table["ppo-separate-std"]["median"]
     bulk = table["ppo-f1"]["median"] / table["ppo-f1-std"]["median"]
