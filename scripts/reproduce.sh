@@ -12,7 +12,10 @@
 # 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
 # 4. With EARNED=1, each job also as <job>-earned: the tree whose children earn their budget
 #    (EARNED_TREE below: judged early against the continued parent, partial undo, the net
-#    gain's interval) beside the paper's tree, the same seeds and budgets.
+#    gain's interval) beside the paper's tree, the same seeds and budgets. It trains only
+#    what its verdict needs (algo1, base F1 and the fair F1 base, EARNED_METHODS): the other
+#    baselines are the paper tree's run's, the same seeds and budgets.
+#    SKIP_NOPRUNE=1 leaves out step 3.
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500 and asset
 # allocation; transformation-acrobot (degenerate) and the 200-step CartPoles (saturated) stay
@@ -52,6 +55,8 @@ declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [as
 # The tree whose children earn their budget (docs/method.md, "Children that earn their budget").
 EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
              --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
+EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
+                --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
 ORDER=(dummy-pendulum dummy-cartpole dummy-acrobot transformation-pendulum
        transformation-cartpole transformation-acrobot contextual-asset-allocation)
@@ -173,11 +178,12 @@ for job in "${@:-${ORDER[@]}}"; do
         --set tree.budget=proportional --set "tree.min_node_steps=$((steps / 4))")
   for kv in ${EXTRA[$job]:-}; do args+=(--set "$kv"); done
   run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}"
-  if [[ " ${NOPRUNE[*]} " == *" $job "* ]]; then
+  if [[ -z ${SKIP_NOPRUNE:-} && " ${NOPRUNE[*]} " == *" $job "* ]]; then
     run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
   fi
   if [[ -n ${EARNED:-} ]]; then
-    run_unless_finished "$job-earned" "jobs/$job.yaml" "${args[@]}" "${EARNED_TREE[@]}"
+    run_unless_finished "$job-earned" "jobs/$job.yaml" "${args[@]}" "${EARNED_TREE[@]}" \
+      "${EARNED_METHODS[@]}"
   fi
 done
 $PY scripts/results_index.py docs/results
