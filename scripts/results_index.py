@@ -7,8 +7,8 @@ job directory; the numbers are the reports' own (means over training seeds, pair
 unless marked). The answer: ``summary.png`` (algo1 - fair F1 base per setting, the 95%
 interval over seeds, each seed a dot, significant wins and losses counted) and, per tree
 variant, the interquartile mean over settings and seeds of that difference normalised by the
-setting's spread of method means, with rliable's stratified-bootstrap 95% interval
-(``ctxtree.statistics.stratified_bootstrap_iqm``).
+setting's spread of method means (over all its variants' runs), with rliable's
+stratified-bootstrap 95% interval (``ctxtree.statistics.stratified_bootstrap_iqm``).
 """
 
 from __future__ import annotations
@@ -85,7 +85,8 @@ def _row(job_dir: Path, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFram
     direct = next((m for m in ("direct", "direct-f1") if m in r.index), None)
     ari = f"{r.loc['algo1', 'ari']:.2f}" + (f" / {r.loc[direct, 'ari']:.2f}" if direct else "")
     row = [job_dir.name, algo, str(int(r.loc["algo1", "seeds"]))]
-    row += [f"{int(r.loc['base', 'env_steps']):,}"]
+    base = next(m for m in ("base", "base-f1") if m in r.index)  # an earned run has F1 only
+    row += [f"{int(r.loc[base, 'env_steps']):,}"]
     row += [val(m) for m in ("algo1", "base", "base-f1", "oracle-f1", "base_fair-f1")]
     row += [_diff(r, "base_fair-f1"), _wins_losses(cells, algo, "base_fair-f1")]
     row += [critic, clustering, _diff(r, "oracle-f1"), ari, _undone(job_dir, algo), run]
@@ -100,19 +101,27 @@ def _variant(job: str) -> tuple[str, str]:
     return job, "paper"
 
 
+def _spreads(jobs: list[Path]) -> dict[tuple[str, str], float]:
+    """(setting, algorithm) -> the spread of its method means over every variant's run, so
+    that each variant of a setting is scaled alike (an earned run trains fewer methods)."""
+    means = [pd.read_csv(j / "results_train.csv").assign(setting=_variant(j.name)[0]) for j in jobs]
+    values = pd.concat(means).groupby(["setting", "algorithm"])["value"]
+    return {key: float(v.max() - v.min()) for key, v in values}
+
+
 def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     """The summary plot and, per tree variant, the normalised IQM over settings and seeds."""
     rows, runs = [], {}
+    spreads = _spreads(jobs) if jobs else {}
     for job_dir in jobs:
         cells = pd.read_csv(job_dir / "cells_train.csv")
-        means = pd.read_csv(job_dir / "results_train.csv")
         for algo in cells["algorithm"].unique():
             d = next((x for x in answer.differences(cells, algo) if x.method == "algo1"), None)
             if d is None:
                 continue
             rows.append((f"{job_dir.name} ({algo})", [d]))
             setting, variant = _variant(job_dir.name)
-            spread = means[means["algorithm"] == algo]["value"].agg(lambda v: v.max() - v.min())
+            spread = spreads.get((setting, algo), 0.0)
             if setting not in CANNOT_DISCRIMINATE and spread > 0:
                 runs.setdefault(variant, []).append([x / spread for x in d.per_seed])
     if not rows:
