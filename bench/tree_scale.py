@@ -27,7 +27,8 @@ from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import parse_job
 from ctxtree.training.algorithm import module_spec
 from ctxtree.tree.clustering import partition
-from ctxtree.tree.store import NodeEmbeddings, NodeRecord, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord
+from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
 
 from common import bench_parser, write_result
 

@@ -12,7 +12,8 @@ from ctxtree.cli import main
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.tree.driver import _new_tree
-from ctxtree.tree.store import NodeStatus, TreeStore
+from ctxtree.tree.node import NodeStatus
+from ctxtree.tree.store import TreeStore
 
 from conftest import JOBS, ctxtree_process
 

@@ -313,7 +313,8 @@ def test_baselines_killed_before_their_first_trial_was_saved_resume_with_their_n
     CI: restored as one trial without a node id, KeyError 'node_id')."""
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import parse_job
-    from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+    from ctxtree.tree.node import NodeRecord, NodeStatus
+    from ctxtree.tree.store import TreeState
     from ctxtree.tree.trial import plan_trial
     from ctxtree.tree.tuners import policies_tuner, train_policies
 
@@ -388,7 +389,7 @@ def test_a_trial_reads_its_nodes_plan_from_the_store_and_none_once_it_is_recorde
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import load_job
     from ctxtree.tree.driver import _new_tree
-    from ctxtree.tree.store import NodeRecord, NodeStatus
+    from ctxtree.tree.node import NodeRecord, NodeStatus
     from ctxtree.tree.trial import StoredPlans, node_budget
 
     job = load_job(_toy_job(tmp_path, init="parent", budget="proportional"))

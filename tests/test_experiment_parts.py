@@ -19,7 +19,7 @@ from ctxtree.experiments.runner import cell_job, cells_of, held_out_contexts, me
 from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import cluster_quality
 from ctxtree.training.rollout import Episode, run_episodes
-from ctxtree.tree.store import NodeRecord, NodeStatus
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.trial import node_budget
 
 from conftest import ALL_METHODS, JOBS, job_dict

@@ -11,7 +11,8 @@ from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.provenance import first_difference, settings_hash
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, RunDir
-from ctxtree.tree.store import NodeRecord, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord
+from ctxtree.tree.store import TreeState, TreeStore
 
 from conftest import JOBS
 

@@ -14,6 +14,7 @@ from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, Verdict
 from ctxtree.tree.prune import (
     ChildResult,
     SplitVerdict,
@@ -22,7 +23,7 @@ from ctxtree.tree.prune import (
     judge_split,
     net_gain,
 )
-from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.store import TreeState, TreeStore
 from ctxtree.tree.view import render_tree
 
 from conftest import JOBS
@@ -166,7 +167,8 @@ def test_a_split_that_does_not_pay_is_undone_and_the_composite_routes_to_the_par
     outcome = run_job(_toy(), run_dir)
     state = TreeStore(run_dir).read_tree()
     root, kids = state.nodes["0"], [state.nodes["0.0"], state.nodes["0.1"]]
-    assert root.split is False and root.split_reason.startswith("split undone")
+    assert root.split is False and root.split_verdict == Verdict.UNDONE
+    assert root.decision().startswith("split undone")
     assert "root is always a candidate" in root.split_reason  # the original decision is kept
     assert root.k == 2  # the partition it had stays recorded
     for kid in kids:
@@ -234,7 +236,8 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     root, cont = state.nodes["0"], state.nodes["0.c"]
     kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
     assert root.k == 2 and len(kids) == 2  # a split was proposed
-    assert root.split is False and root.split_reason.startswith("split undone")
+    assert root.split is False and root.split_verdict == Verdict.UNDONE
+    assert root.decision().startswith("split undone")
     assert root.acts_with == "0.c" and root.net_gain is not None
     budget = 8000
     for kid in kids:

@@ -4,8 +4,9 @@ only once the split that made them was judged and kept)."""
 
 from __future__ import annotations
 
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.schedule import next_work, tree_finished
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.store import TreeState
 
 
 def _node(node_id, *, status=NodeStatus.DONE, split=None, n=10, vs_parent=None) -> NodeRecord:

@@ -10,7 +10,8 @@ import pytest
 from ctxtree.config import ConfigError
 from ctxtree.job import load_job
 from ctxtree.run_dir import RunDir
-from ctxtree.tree.store import NodeEmbeddings, NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord, NodeStatus
+from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
 
 from conftest import JOBS
 

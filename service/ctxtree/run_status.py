@@ -17,7 +17,8 @@ from typing import TextIO
 import pyarrow.fs as pafs
 
 from ctxtree.run_dir import JOB_FILE, RunDir
-from ctxtree.tree.store import NodeStatus, TreeStore
+from ctxtree.tree.node import NodeStatus
+from ctxtree.tree.store import TreeStore
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def run_status(run_dir: str) -> list[NodeReport]:
                 )
             )
             continue
-        detail = node.error or node.split_reason or ""
+        detail = node.error or node.decision()
         out.append(
             NodeReport(
                 node.node_id,

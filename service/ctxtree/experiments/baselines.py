@@ -25,8 +25,9 @@ from ctxtree.experiments.methods import MethodName
 from ctxtree.training.policy import GreedyPolicy, act_routed
 from ctxtree.tree.clustering import ContextScaling, direct_partition
 from ctxtree.tree.composite import CompositePolicy
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.routing import ByGroup, NearestCentroid, Router, Single, UnseenRule
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.store import TreeState, TreeStore
 from ctxtree.tree.trial import plan_trial
 from ctxtree.tree.tuners import train_policies
 

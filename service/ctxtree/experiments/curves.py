@@ -17,7 +17,8 @@ import pandas as pd
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.baselines import method_of_node
 from ctxtree.run_dir import RunDir
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord, NodeStatus
+from ctxtree.tree.store import TreeState, TreeStore
 
 GRID = 50
 """Points of the common env-step grid a method's curves are interpolated on."""

@@ -18,7 +18,8 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.answer import Difference
 from ctxtree.experiments.curves import clean_history, majority_group
 from ctxtree.experiments.methods import MethodName
-from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
+from ctxtree.tree.store import TreeState
 
 MARKERS = "os^Dv<>P*X"
 FAMILY_COLOURS = {

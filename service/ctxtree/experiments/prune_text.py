@@ -6,8 +6,9 @@ from __future__ import annotations
 import pandas as pd
 
 from ctxtree.experiments.markdown import md_table
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.prune import net_gain
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.store import TreeState
 
 
 def prune_summary(state: TreeState) -> str:

@@ -37,8 +37,9 @@ from ctxtree.run_dir import CELL_TABLES, RunDir
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.rollout import paired_episode_set
 from ctxtree.tree.driver import run_job
+from ctxtree.tree.node import NodeStatus
 from ctxtree.tree.progress import log
-from ctxtree.tree.store import NodeStatus, TreeStore
+from ctxtree.tree.store import TreeStore
 
 
 @dataclass(frozen=True)

@@ -99,7 +99,7 @@ def tree_summary(policy: Any) -> dict[str, Any]:
             "contexts": n.n_contexts,
             "env_steps": n.env_steps,
             "split": n.split,
-            "split_reason": n.split_reason,
+            "split_reason": n.decision(),
             "final_return": n.final_return,
         }
         for n in sorted(policy.nodes.values(), key=lambda n: n.node_id)

@@ -33,8 +33,9 @@ from ctxtree.training.policy import (
     load_module,
     require_checkpoint,
 )
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.routing import Router
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeStore
+from ctxtree.tree.store import TreeStore
 
 
 @dataclass(frozen=True)

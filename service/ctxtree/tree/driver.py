@@ -35,19 +35,12 @@ from ctxtree.run_dir import StorageFull, storage_full
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, continuation_id
 from ctxtree.tree.progress import log
 from ctxtree.tree.prune import Judgement, finish_judgement, start_judgement
 from ctxtree.tree.schedule import next_work, tree_finished
 from ctxtree.tree.split_rule import SplitDecision, decide_split
-from ctxtree.tree.store import (
-    NodeEmbeddings,
-    NodeRecord,
-    NodeRole,
-    NodeStatus,
-    TreeState,
-    TreeStore,
-    continuation_id,
-)
+from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
 from ctxtree.tree.trial import StoredPlans, node_budget, trial_trainable
 from ctxtree.tree.tune_hooks import FINISHED, GrowthCallback, NodeSearcher, growing
 from ctxtree.tree.tuners import record_trial, restorable, run_config
@@ -278,7 +271,6 @@ def _continuation(job: JobConfig, node: NodeRecord, kids: list[NodeRecord]) -> N
         members=list(node.members),
         role=NodeRole.CONTINUATION,
         split=False,
-        split_reason=f"the continuation of node {node.node_id} (its split's alternative)",
         start_steps=node.start_steps + node.env_steps,
         target_steps=sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids),
     )

@@ -42,7 +42,8 @@ from ctxtree.ray_session import on_this_node
 from ctxtree.statistics import PairedComparison, paired_comparison, weighted_net_gain
 from ctxtree.training.policy import GreedyPolicy
 from ctxtree.training.rollout import Episode, episode_envs, paired_episode_set, run_episodes
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState
+from ctxtree.tree.node import NodeRecord, NodeStatus, Verdict
+from ctxtree.tree.store import TreeState
 from ctxtree.tree.trial import node_budget
 
 
@@ -227,16 +228,15 @@ def apply_verdict(
     parent.net_gain_low, parent.net_gain_high = verdict.net_gain.ci_low, verdict.net_gain.ci_high
     if not verdict.pays:
         parent.split = False
-        parent.split_reason = f"split undone, {verdict.reason}; was: {parent.split_reason}"
+        parent.split_verdict, parent.verdict_reason = Verdict.UNDONE, verdict.reason
         parent.acts_with = actor.node_id if actor is not parent else None
         for kid in kids.values():
-            kid.status = NodeStatus.PRUNED
+            kid.move_to(NodeStatus.PRUNED)
     else:
-        parent.split_reason = f"{parent.split_reason}; kept: {verdict.reason}"
+        parent.split_verdict, parent.verdict_reason = Verdict.KEPT, verdict.reason
         for node_id in verdict.undone:
             kid = kids[node_id]
-            kid.split = False
-            kid.split_reason = f"undone: its contexts go to node {actor.node_id}"
+            kid.split = False  # never expanded: its contexts go to the alternative
             kid.acts_with = actor.node_id
         for node_id in verdict.kept:
             _train_the_rest(job, kids[node_id])
@@ -247,7 +247,8 @@ def apply_verdict(
 def _train_the_rest(job: JobConfig, kid: NodeRecord) -> None:
     """A kept child judged before its full budget trains the rest of it."""
     if kid.env_steps < node_budget(job, kid.n_contexts):
-        kid.status, kid.target_steps = NodeStatus.PENDING, None
+        kid.move_to(NodeStatus.PENDING)
+        kid.target_steps = None
 
 
 def _continue(
@@ -263,7 +264,8 @@ def _continue(
         continuation.n_contexts = len(continuation.members)
     unspent = sum(node_budget(job, k.n_contexts) - k.env_steps for k in undone)
     if unspent > continuation.env_steps:
-        continuation.status, continuation.target_steps = NodeStatus.PENDING, unspent
+        continuation.move_to(NodeStatus.PENDING)
+        continuation.target_steps = unspent
 
 
 def _child_test(

@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Collection
 from dataclasses import dataclass
 
-from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
+from ctxtree.tree.store import TreeState
 
 
 @dataclass(frozen=True)

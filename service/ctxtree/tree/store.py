@@ -6,7 +6,7 @@ A tree's run directory (:class:`ctxtree.run_dir.RunDir`) holds:
   hash and the schema version;
 - ``provenance.json``  where it ran: package versions, the code's commit, Python, OS, threads;
 - ``contexts.parquet`` the context table (see ctxtree.envs.contexts);
-- ``nodes.parquet``    one row per tree node (:data:`NODE_SCHEMA`);
+- ``nodes.parquet``    one row per tree node (:data:`ctxtree.tree.node.NODE_SCHEMA`);
 - ``members.parquet``  (node_id, context_id): which contexts each node trains on;
 - ``embeddings.parquet`` (node_id, context_id, embedding, label): phi_c of each node's
   members from that node's own critic, and the child each member went to (null: no split);
@@ -19,8 +19,7 @@ written last.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from enum import StrEnum
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -36,131 +35,15 @@ from ctxtree.integrity import (
     verify_checkpoint,
 )
 from ctxtree.run_dir import RunDir
-
-
-class NodeStatus(StrEnum):
-    """Where a node stands: waiting for its trial, trained, its trial failed, or trained
-    and then pruned (its parent's split did not pay; see :mod:`ctxtree.tree.prune`)."""
-
-    PENDING = "pending"
-    DONE = "done"
-    FAILED = "failed"
-    PRUNED = "pruned"
-
-
-class NodeRole(StrEnum):
-    """What a node's policy is for: a cluster of the tree, or its parent *continued* on the
-    parent's contexts for the env steps the children spend (the compute-matched alternative
-    a split is judged against, ``tree.judge_against: continued``; never part of the tree)."""
-
-    CLUSTER = "cluster"
-    CONTINUATION = "continuation"
-
-
-@dataclass
-class NodeRecord:
-    """One node of the tree, as stored in ``nodes.parquet``."""
-
-    node_id: str
-    parent_id: str | None
-    depth: int
-    algorithm: str
-    status: NodeStatus = NodeStatus.PENDING
-    n_contexts: int = 0
-    env_steps: int = 0
-    wall_s: float = 0.0
-    checkpoint: str | None = None
-    split: bool | None = None
-    split_reason: str | None = None
-    rule_value: float | None = None
-    k: int | None = None
-    k_silhouette: float | None = None
-    node_silhouette: float | None = None
-    """Mean silhouette of this node's members in the partition that created it."""
-    final_return: float | None = None
-    error: str | None = None
-    trial_start: float | None = None
-    trial_end: float | None = None
-    ray_node_id: str | None = None
-    """The Ray node the node's trial ran on."""
-    centroid: list[float] | None = None
-    """This node's centre in its parent's embedding space (routing of unseen contexts)."""
-    vs_parent: float | None = None
-    """Mean return of this node's policy minus its parent's, on this node's contexts
-    (paired episodes; ``tree.prune``), with the 95% interval and the paired p-value."""
-    vs_parent_low: float | None = None
-    vs_parent_high: float | None = None
-    vs_parent_p: float | None = None
-    role: NodeRole = NodeRole.CLUSTER
-    target_steps: int | None = None
-    """Env steps this node trains to in its current stage (None: its full budget); a child
-    judged early trains ``tree.judge_at`` of its budget first."""
-    start_steps: int = 0
-    """Env steps already in the checkpoint the node starts from and not its own (a
-    continuation restores its parent's whole algorithm)."""
-    judged_steps: int | None = None
-    """This node's env steps when the split that made it was judged."""
-    acts_with: str | None = None
-    """A leaf whose contexts went back to its parent: the node whose policy acts for them
-    (the parent's continuation; partial or whole undo of a split)."""
-    net_gain: float | None = None
-    """A judged split's gain on this node's contexts: the size-weighted mean, over the kept
-    children, of child minus alternative (undone children count 0), with its 95% interval."""
-    net_gain_low: float | None = None
-    net_gain_high: float | None = None
-    checkpoint_sha256: str | None = None
-    """SHA-256 over the checkpoint's files when it was recorded (ctxtree.integrity)."""
-    members: list[int] = field(default_factory=list, repr=False)
-
-    def trained_checkpoint(self) -> str:
-        """The checkpoint of a trained node.
-
-        Raises:
-            ValueError: the node has not been trained (no checkpoint).
-        """
-        if self.checkpoint is None:
-            raise ValueError(f"node {self.node_id} has no checkpoint (status {self.status})")
-        return self.checkpoint
-
-
-NODE_SCHEMA = pa.schema(
-    [
-        ("node_id", pa.string()),
-        ("parent_id", pa.string()),
-        ("depth", pa.int32()),
-        ("algorithm", pa.string()),
-        ("status", pa.string()),
-        ("n_contexts", pa.int64()),
-        ("env_steps", pa.int64()),
-        ("wall_s", pa.float64()),
-        ("checkpoint", pa.string()),
-        ("split", pa.bool_()),
-        ("split_reason", pa.string()),
-        ("rule_value", pa.float64()),
-        ("k", pa.int32()),
-        ("k_silhouette", pa.float64()),
-        ("node_silhouette", pa.float64()),
-        ("final_return", pa.float64()),
-        ("error", pa.string()),
-        ("trial_start", pa.float64()),
-        ("trial_end", pa.float64()),
-        ("ray_node_id", pa.string()),
-        ("centroid", pa.list_(pa.float32())),
-        ("vs_parent", pa.float64()),
-        ("vs_parent_low", pa.float64()),
-        ("vs_parent_high", pa.float64()),
-        ("vs_parent_p", pa.float64()),
-        ("role", pa.string()),
-        ("target_steps", pa.int64()),
-        ("start_steps", pa.int64()),
-        ("judged_steps", pa.int64()),
-        ("acts_with", pa.string()),
-        ("net_gain", pa.float64()),
-        ("net_gain_low", pa.float64()),
-        ("net_gain_high", pa.float64()),
-        ("checkpoint_sha256", pa.string()),
-    ]
+from ctxtree.tree.node import (
+    NODE_SCHEMA,
+    NodeRecord,
+    NodeRole,
+    NodeStatus,
+    Verdict,
+    continuation_id,
 )
+
 MEMBERS_SCHEMA = pa.schema([("node_id", pa.string()), ("context_id", pa.int64())])
 EMBEDDINGS_SCHEMA = pa.schema(
     [
@@ -179,11 +62,6 @@ HISTORY_SCHEMA = pa.schema(
         ("wall_s", pa.float64()),
     ]
 )
-
-
-def continuation_id(node_id: str) -> str:
-    """The id of a node's continuation."""
-    return f"{node_id}.c"
 
 
 TREE_FILES = (
@@ -303,10 +181,9 @@ class TreeStore:
         self.run.write_table(
             "history.parquet", pa.Table.from_pylist(state.history, schema=HISTORY_SCHEMA)
         )
-        columns = [f.name for f in fields(NodeRecord) if f.name != "members"]
-        rows = {c: [getattr(n, c) for n in nodes] for c in columns}
-        rows["status"] = [str(s) for s in rows["status"]]
-        rows["role"] = [str(r) for r in rows["role"]]
+        rows = {c: [getattr(n, c) for n in nodes] for c in NODE_SCHEMA.names}
+        for column in ("status", "role", "split_verdict"):  # enums as their values
+            rows[column] = [None if v is None else str(v) for v in rows[column]]
         rows["checkpoint"] = [self._stored_location(c) for c in rows["checkpoint"]]
         self.run.write_table("nodes.parquet", pa.table(rows, schema=NODE_SCHEMA))
         key = signing_key()
@@ -360,6 +237,8 @@ class TreeStore:
         for row in self.run.read_table("nodes.parquet").to_pylist():
             row["status"] = NodeStatus(row["status"])
             row["role"] = NodeRole(row.get("role") or NodeRole.CLUSTER)
+            verdict = row.get("split_verdict")
+            row["split_verdict"] = None if verdict is None else Verdict(verdict)
             row["start_steps"] = row.get("start_steps") or 0
             row["checkpoint"] = self._location(row["checkpoint"])
             state.nodes[row["node_id"]] = NodeRecord(**row)

@@ -37,7 +37,8 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.faults import fail_if_injected
 from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
 from ctxtree.training.policy import load_module, require_checkpoint
-from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
+from ctxtree.tree.store import TreeState, TreeStore
 
 CHECKPOINT_EVERY = 5
 CURVE_FILE = "curve.json"

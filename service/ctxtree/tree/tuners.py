@@ -15,8 +15,9 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.integrity import checkpoint_digest
 from ctxtree.interrupts import tune_running
 from ctxtree.run_dir import RunDir, location_of
+from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.progress import TrialProgress, log
-from ctxtree.tree.store import NodeRecord, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.store import TreeState, TreeStore
 from ctxtree.tree.tracking import tracker_callbacks
 from ctxtree.tree.trial import FixedPlans, TrialPlan, read_curve, trial_trainable
 
@@ -69,12 +70,12 @@ def record_trial(
     A trial that ended without its final report (or a checkpoint) failed, whatever Tune says.
     """
     if error is not None or checkpoint is None or not metrics.get("final"):
-        node.status = NodeStatus.FAILED
+        node.move_to(NodeStatus.FAILED)
         node.error = error or "the trial ended without its final report"
         log(f"node {node.node_id} failed: {node.error}")
         return
     earlier = node.wall_s if node.checkpoint is not None else 0.0  # an earlier stage's
-    node.status = NodeStatus.DONE
+    node.move_to(NodeStatus.DONE)
     node.checkpoint = location_of(checkpoint.path, checkpoint.filesystem)
     node.checkpoint_sha256 = checkpoint_digest(node.checkpoint)
     node.env_steps = int(metrics.get("env_steps", 0)) - node.start_steps

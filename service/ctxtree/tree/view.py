@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 
-from ctxtree.tree.store import NodeRecord, NodeRole, NodeStatus, TreeState, TreeStore
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
+from ctxtree.tree.store import TreeState, TreeStore
 
 
 def _vs_parent(node: NodeRecord) -> str:
@@ -26,9 +27,9 @@ def _line(node: NodeRecord) -> str:
     elif node.status != NodeStatus.DONE:
         what = node.status + (f": {node.error}" if node.error else "")
     elif node.split:
-        what = f"split K={node.k}: {node.split_reason}"
+        what = f"split K={node.k}: {node.decision()}"
     else:
-        what = f"leaf: {node.split_reason}"
+        what = f"leaf: {node.decision()}"
     what += _vs_parent(node)
     if node.net_gain is not None:
         low, high = node.net_gain_low, node.net_gain_high
