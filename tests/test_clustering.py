@@ -51,9 +51,15 @@ def test_dbscan_finds_the_blobs_and_absorbs_noise():
     assert part.k == 2 and len(part.labels) == 61 and part.labels.min() >= 0
 
 
+def _decide(x, *, node_silhouette, depth, tree, clustering):
+    """The split rule on the best partition of ``x`` (as Algorithm 1 clusters a node)."""
+    part = partition(x, clustering, min_size=tree.min_cluster_size)
+    return decide_split(partition=part, node_silhouette=node_silhouette, depth=depth, tree=tree)
+
+
 def test_one_blob_does_not_split_under_structure():
-    d = decide_split(
-        embeddings=blobs((0, 0), n=60, std=1.0),
+    d = _decide(
+        blobs((0, 0), n=60, std=1.0),
         node_silhouette=None,
         depth=0,
         tree=TreeConfig(rule="structure", threshold=0.5),
@@ -65,18 +71,18 @@ def test_one_blob_does_not_split_under_structure():
 def test_paper_rule_root_always_splits_tight_child_does_not():
     x = blobs((0, 0), (5, 5))
     tree, clus = TreeConfig(rule="paper", epsilon=0.5), ClusteringConfig()
-    root = decide_split(embeddings=x, node_silhouette=None, depth=0, tree=tree, clustering=clus)
+    root = _decide(x, node_silhouette=None, depth=0, tree=tree, clustering=clus)
     assert root.split and root.rule_value is None and "root" in root.reason
     child_sil = root.partition.child_silhouette(0)
-    child = decide_split(
-        embeddings=x[root.partition.labels == 0],
+    child = _decide(
+        x[root.partition.labels == 0],
         node_silhouette=child_sil,
         depth=1,
         tree=tree,
         clustering=clus,
     )
     assert child_sil > 0.9 and not child.split and child.rule_value == pytest.approx(child_sil)
-    loose = decide_split(embeddings=x, node_silhouette=0.2, depth=1, tree=tree, clustering=clus)
+    loose = _decide(x, node_silhouette=0.2, depth=1, tree=tree, clustering=clus)
     assert loose.split and "0.200 < epsilon" in loose.reason
 
 
@@ -84,8 +90,8 @@ def test_minimum_size_rejects_partitions_with_small_children():
     x = np.concatenate([blobs((0, 0), n=40), blobs((9, 9), n=3, seed=1)])
     assert partition(x, ClusteringConfig(k=2), min_size=1).k == 2
     assert partition(x, ClusteringConfig(k=2), min_size=5) is None
-    d = decide_split(
-        embeddings=x,
+    d = _decide(
+        x,
         node_silhouette=None,
         depth=0,
         tree=TreeConfig(min_cluster_size=5),
@@ -95,8 +101,8 @@ def test_minimum_size_rejects_partitions_with_small_children():
 
 
 def test_max_depth_is_respected():
-    d = decide_split(
-        embeddings=blobs((0, 0), (5, 5)),
+    d = _decide(
+        blobs((0, 0), (5, 5)),
         node_silhouette=None,
         depth=2,
         tree=TreeConfig(max_depth=2),

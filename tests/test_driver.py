@@ -116,6 +116,8 @@ def test_the_output_is_ctxtree_s_own_and_tensorboard_reads_the_run_dir(toy_run):
     for noise in ("Configuration for experiment", "View detailed", "WARNING", "Deprecat"):
         assert noise not in out + err, noise
     assert f"tensorboard --logdir {run_dir.resolve() / 'tune'}" in err
+    # not a terminal: plain timestamped lines, no live view redrawn in place
+    assert "\x1b[" not in err and "  node 0: " in err and "env steps, return" in err
     events = list((run_dir / "tune").rglob("events.out.tfevents.*"))
     assert len(events) == 3  # one per node's trial, inside the run directory
     assert all(b"return_mean" in e.read_bytes() for e in events)
@@ -290,17 +292,17 @@ def test_a_tuner_can_train_f0_baseline_nodes(ray_local, tmp_path):
 
 
 def test_a_tree_killed_before_its_first_trial_was_saved_resumes_with_its_nodes(ray_local, tmp_path):
-    """Tune writes tuner.pkl as soon as a Tuner is made; a kill before the first trial was
-    saved leaves an experiment with no trials, which must resume into the whole tree."""
+    """A kill before Tune's first save leaves the experiment's directory without its state
+    (a trial directory at most), which must resume into the whole tree."""
     from ctxtree.envs.contexts import sample_contexts
     from ctxtree.job import load_job
-    from ctxtree.tree.driver import _new_tree, _tree_tuner, run_job
+    from ctxtree.tree.driver import _new_tree, run_job
 
     job = load_job(_toy_job(tmp_path, max_depth=1))
     contexts = sample_contexts(job.contexts)
     store = TreeStore(str(tmp_path / "run"))
     store.start_or_resume(job, contexts, _new_tree(job, contexts))
-    _tree_tuner(job, store, contexts)  # made, never fitted: what such a kill leaves
+    (tmp_path / "run" / "tune" / "tree" / "train_node_00000").mkdir(parents=True)
     outcome = run_job(job, str(tmp_path / "run"))
     nodes = store.read_tree().nodes
     assert outcome.ok and set(nodes) == {"0", "0.0", "0.1"}, [n.error for n in nodes.values()]

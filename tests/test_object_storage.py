@@ -19,11 +19,12 @@ import pyarrow.fs as pafs
 import pytest
 
 from ctxtree.config import ConfigError
-from ctxtree.run_dir import RunDir, open_run, resolve
+from ctxtree.run_dir import RETRY_ENV, RunDir, open_run, resolve, retrying
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.store import TreeStore
+from cuttable_proxy import CuttableProxy
 
-from conftest import ctxtree_process, post_json, serving, toy_job_file
+from conftest import ctxtree_process, free_port, post_json, serving, toy_job_file
 
 
 def _keys(uri: str) -> list[str]:
@@ -133,3 +134,53 @@ def test_the_composite_policy_loads_and_serves_from_the_bucket(s3_run):
         status, answer = post_json(base + "/act", json.dumps(body).encode())
     assert status == 200 and answer["actions"] == expected.actions.tolist()
     assert answer["leaves"] == leaves.tolist()
+
+
+def test_a_store_that_comes_back_is_waited_for():
+    calls = []
+
+    def flaky() -> str:
+        calls.append(1)
+        if len(calls) < 3:
+            raise OSError("AWS Error NETWORK_CONNECTION during HeadObject operation: curlCode: 7")
+        return "stored"
+
+    assert retrying(flaky, what="reading x", seconds=30) == "stored" and len(calls) == 3
+    with pytest.raises(OSError, match="NETWORK_CONNECTION"):
+        retrying(lambda: flaky() if calls.clear() is None else "", what="x", seconds=0)
+    with pytest.raises(OSError, match="Access Denied"):  # not an outage: raised at once
+        retrying(lambda: (_ for _ in ()).throw(OSError("Access Denied")), what="x", seconds=30)
+
+
+def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
+    """The store cut for 20 s while the tree trains (the run reaches it through a proxy):
+    the run waits it out, or stops in one line and the rerun finishes; no node fails, the
+    root is trained once."""
+    uri = f"{s3}/outage"
+    job = toy_job_file(tmp_path)
+    moto_port = int(os.environ["AWS_ENDPOINT_URL"].rsplit(":", 1)[1])
+    proxy = CuttableProxy(moto_port, free_port())
+    env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{proxy.port}", RETRY_ENV: "60"}
+    first = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
+    run = RunDir(uri)  # the test itself reaches the store directly
+    deadline = time.time() + 600
+    while not _root_done(run):
+        assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
+        time.sleep(0.5)
+    proxy.cut()
+    time.sleep(20)
+    proxy.restore()
+    _, err = first.communicate(timeout=900)
+    assert first.returncode in (0, 75), err[-3000:]
+    assert "storage unavailable" in err
+    if first.returncode == 75:
+        ours = [line for line in err.splitlines() if line.startswith("ctxtree:")]
+        assert len(ours) == 1 and f"resume with: ctxtree run {job} --run-dir {uri}" in ours[0]
+        again = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
+        _, more = again.communicate(timeout=900)
+        assert again.returncode == 0, more[-3000:]
+        err += more
+    proxy.cut()
+    nodes = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
+    assert list(nodes.index) == ["0", "0.0", "0.1"] and (nodes.status == "done").all()
+    assert err.count("node 0: training") == 1  # the root was not trained again

@@ -21,6 +21,8 @@ if TYPE_CHECKING:
     from ctxtree.config import JobConfig
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_UNAVAILABLE = 75
+"""The run's storage could not be reached (sysexits' EX_TEMPFAIL): rerun later."""
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -100,22 +102,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ctxtree.interrupts import Interrupted, catching
     from ctxtree.job import load_job
     from ctxtree.lease import holding
-    from ctxtree.run_dir import StorageFull, storage_full
+    from ctxtree.run_dir import StorageFull, StorageUnavailable, storage_fault
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
     try:
         with catching(), holding(run_dir, command="ctxtree run", take_over=args.take_over):
             return _run_job(job, run_dir, args.address)
-    except (StorageFull, OSError) as err:
-        if isinstance(err, OSError) and not storage_full(err):
+    except (StorageFull, StorageUnavailable, OSError) as err:
+        fault = err if isinstance(err, StorageFull | StorageUnavailable) else storage_fault(err)
+        if fault is None:
             raise
+        full = isinstance(fault, StorageFull)
         print(
-            f"ctxtree: storage full ({err}); what was stored is intact: free space and resume "
-            f"with: ctxtree run {args.job} --run-dir {run_dir}",
+            f"ctxtree: storage {'full' if full else 'unavailable'} ({fault}); what was stored "
+            f"is intact: {'free space' if full else 'once it is back'}, resume with: "
+            f"ctxtree run {args.job} --run-dir {run_dir}",
             file=sys.stderr,
         )
-        return EXIT_BAD_INPUT
+        return EXIT_BAD_INPUT if full else EXIT_UNAVAILABLE
     except Interrupted as stop:
         from ctxtree.run_status import trained_nodes
 

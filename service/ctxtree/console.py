@@ -1,11 +1,14 @@
 """Progress lines for people through ``logging`` (logger ``ctxtree``): timestamped, on stderr
 (results go to stdout); ``--quiet`` keeps warnings only, ``--verbose`` adds debug lines.
-No Ray import."""
+On a terminal a live block (:func:`live`: the tree's view) can stay under the lines,
+redrawn in place. No Ray import."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
+from collections.abc import Callable, Iterator
 
 LOGGER = logging.getLogger("ctxtree")
 FORMAT = "[ctxtree %(asctime)s] %(levelprefix)s%(message)s"
@@ -19,7 +22,12 @@ class _Formatter(logging.Formatter):
 
 
 class _Stderr(logging.StreamHandler):
-    """Writes to whatever ``sys.stderr`` is when a line is emitted (tests swap it)."""
+    """Writes to whatever ``sys.stderr`` is when a line is emitted (tests swap it), above
+    the live block, if one is shown."""
+
+    block: Callable[[], list[str]] | None = None
+    shown = 0
+    """Lines of the block on the terminal now."""
 
     @property
     def stream(self):
@@ -28,6 +36,25 @@ class _Stderr(logging.StreamHandler):
     @stream.setter
     def stream(self, value) -> None:
         pass
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self._erase()
+        super().emit(record)
+        self.draw()
+
+    def draw(self) -> None:
+        """Redraw the live block in place (nothing without one)."""
+        self._erase()
+        if _Stderr.block is not None:
+            lines = _Stderr.block()
+            sys.stderr.write("".join(f"{line}\n" for line in lines))
+            sys.stderr.flush()
+            _Stderr.shown = len(lines)
+
+    def _erase(self) -> None:
+        if _Stderr.shown:
+            sys.stderr.write(f"\x1b[{_Stderr.shown}F\x1b[J")  # up to the block's start, clear
+            _Stderr.shown = 0
 
 
 def configure(level: int = logging.INFO) -> None:
@@ -45,3 +72,25 @@ def log(message: str, *, level: int = logging.INFO) -> None:
     if not LOGGER.handlers:
         configure()
     LOGGER.log(level, message)
+
+
+def refresh() -> None:
+    """Redraw the live block (after what it shows changed)."""
+    for handler in LOGGER.handlers:
+        if isinstance(handler, _Stderr):
+            handler.draw()
+
+
+@contextlib.contextmanager
+def live(block: Callable[[], list[str]]) -> Iterator[None]:
+    """Keep ``block()``'s lines under the progress lines while the body runs (a terminal's
+    live view); the last drawing stays when it ends."""
+    if not LOGGER.handlers:
+        configure()
+    _Stderr.block = block
+    try:
+        refresh()
+        yield
+    finally:
+        refresh()
+        _Stderr.block, _Stderr.shown = None, 0

@@ -147,17 +147,22 @@ def acquire(run: RunDir, *, command: str, take_over: bool = False) -> Lease:
 
 
 def release(run: RunDir, lease: Lease) -> None:
-    """Give the lease back, if this writer still holds it."""
-    held = read_lease(run)
-    if held is not None and held.token == lease.token:
-        with contextlib.suppress(FileNotFoundError, OSError):
+    """Give the lease back, if this writer still holds it (and the store can be reached: a
+    lease left behind goes stale and is taken over)."""
+    run = RunDir(run.uri, retry_s=0)  # an exit does not wait for the store
+    with contextlib.suppress(OSError):
+        held = read_lease(run)
+        if held is not None and held.token == lease.token:
             run.fs.delete_file(run.path(LEASE_FILE))
 
 
 def _beat(run: RunDir, lease: Lease, stop: threading.Event) -> None:
     """Renew the heartbeat until ``stop`` is set (or the lease was taken over)."""
     while not stop.wait(HEARTBEAT_S):
-        held = read_lease(run)
+        try:
+            held = read_lease(run)
+        except OSError:  # the store cannot be reached now: beat again later
+            continue
         if held is None or held.token != lease.token:
             log(f"lease on {run.uri} lost: another writer took it over", level=logging.WARNING)
             return
@@ -179,6 +184,6 @@ def holding(run_dir: str, *, command: str, take_over: bool = False) -> Iterator[
     finally:
         stop.set()
         release(run, lease)
-        if new and not run.entries():  # refused before writing: leave no empty directory
-            with contextlib.suppress(OSError):
+        with contextlib.suppress(OSError):
+            if new and not run.entries():  # refused before writing: leave no empty directory
                 run.fs.delete_dir(run.root)

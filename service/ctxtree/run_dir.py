@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import errno
 import json
+import logging
 import os
 import signal
+import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +29,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
+from ctxtree.console import log
 from ctxtree.provenance import environment, first_difference, resolved_settings, settings_hash
 
 SCHEMA_VERSION = "1"
@@ -60,10 +63,27 @@ STARTUP_FILES = frozenset(
 KILL_AFTER_WRITE_ENV = "CTXTREE_KILL_AFTER_WRITE"
 FULL = (errno.ENOSPC, errno.EDQUOT)
 FULL_TEXT = ("No space left on device", "Disk quota exceeded", "[Errno 28]")
+UNAVAILABLE_TEXT = (
+    "NETWORK_CONNECTION",
+    "Could not connect to server",
+    "Couldn't connect to server",
+    "Connection refused",
+    "SERVICE_UNAVAILABLE",
+    "Connection reset by peer",
+)
+"""What pyarrow's S3/GCS filesystems (and Tune through them) say when the store is down."""
+RETRY_ENV = "CTXTREE_STORAGE_RETRY_S"
+RETRY_S = 300.0
+"""How long a run directory's reads and writes wait out an unavailable store (default)."""
 
 
 class StorageFull(Exception):
     """The run's storage is full: what was stored stays intact; free space and rerun."""
+
+
+class StorageUnavailable(Exception):
+    """The run's storage could not be reached for longer than the retries wait: what was
+    stored stays intact; rerun once it is back."""
 
 
 def storage_full(err: BaseException | str | None) -> bool:
@@ -73,6 +93,53 @@ def storage_full(err: BaseException | str | None) -> bool:
     if isinstance(err, OSError) and err.errno in FULL:
         return True
     return any(t in str(err) for t in FULL_TEXT)
+
+
+def storage_unavailable(err: BaseException | str | None) -> bool:
+    """Whether an error (or a trial's error text) says the storage could not be reached."""
+    return err is not None and any(t in str(err) for t in UNAVAILABLE_TEXT)
+
+
+def storage_fault(err: BaseException | str | None) -> Exception | None:
+    """:class:`StorageFull` or :class:`StorageUnavailable` for an error that is the
+    storage's fault, not the run's (None otherwise)."""
+    if storage_full(err):
+        return StorageFull(_first_line(err))
+    if storage_unavailable(err):
+        return StorageUnavailable(_first_line(err))
+    return None
+
+
+def _first_line(err: BaseException | str | None) -> str:
+    lines = str(err).strip().splitlines()
+    return next((line for line in reversed(lines) if "Error" in line), lines[-1] if lines else "")
+
+
+def retrying(operation: Callable[[], Any], *, what: str, seconds: float | None = None) -> Any:
+    """``operation()``, retried with backoff while the store is unavailable, for up to
+    ``seconds`` (None: ``$CTXTREE_STORAGE_RETRY_S``, else 300): an outage shorter than that
+    costs a wait only.
+
+    Raises:
+        OSError: the operation's own error, once retrying is over (or at once when it is not
+            the store being unavailable).
+    """
+    if seconds is None:
+        seconds = float(os.environ.get(RETRY_ENV, RETRY_S))
+    deadline = time.monotonic() + seconds
+    delay, warned = 0.5, False
+    while True:
+        try:
+            return operation()
+        except OSError as err:
+            if not storage_unavailable(err) or time.monotonic() + delay > deadline:
+                raise
+            if not warned:
+                note = f"storage unavailable ({what}); retrying: {_first_line(err)}"
+                log(note, level=logging.WARNING)
+                warned = True
+            time.sleep(delay)
+            delay = min(2 * delay, 10.0)
 
 
 def _as_uri(path: str) -> str:
@@ -108,12 +175,20 @@ def write_parquet(path: str | Path, table: pa.Table) -> None:
 class RunDir:
     """One run directory: atomic JSON/Parquet files, the job binding and the cell paths."""
 
-    def __init__(self, uri: str | Path) -> None:
+    def __init__(self, uri: str | Path, *, retry_s: float | None = None) -> None:
+        """Args:
+        retry_s: how long reads and writes wait out an unavailable store (None: the
+            default, :func:`retrying`).
+        """
         self.uri = str(uri).rstrip("/") or "/"
         self.fs, self.root = pafs.FileSystem.from_uri(_as_uri(self.uri))
+        self.retry_s = retry_s
 
     def __repr__(self) -> str:
         return f"RunDir({self.uri!r})"
+
+    def _retry(self, operation: Callable[[], Any], *, what: str) -> Any:
+        return retrying(operation, what=what, seconds=self.retry_s)
 
     # -- paths ----------------------------------------------------------------------------
     def path(self, name: str) -> str:
@@ -139,26 +214,42 @@ class RunDir:
         return f"{self.location}/tune"
 
     def exists(self, name: str) -> bool:
-        return self.fs.get_file_info(self.path(name)).type != pafs.FileType.NotFound
+        info = self._retry(
+            lambda: self.fs.get_file_info(self.path(name)),
+            what=f"reading {name}",
+        )
+        return info.type != pafs.FileType.NotFound
 
     def entries(self) -> list[str]:
         """Names directly inside the directory (empty when it does not exist)."""
-        infos = self.fs.get_file_info(pafs.FileSelector(self.root, allow_not_found=True))
+        selector = pafs.FileSelector(self.root, allow_not_found=True)
+        infos = self._retry(
+            lambda: self.fs.get_file_info(selector),
+            what=f"listing {self.uri}",
+        )
         return sorted(i.base_name for i in infos)
 
     # -- atomic files ---------------------------------------------------------------------
     def _atomic(self, name: str, write: Callable[[str], None]) -> None:
+        self._retry(lambda: self._write_once(name, write), what=f"writing {name}")
+        if os.environ.get(KILL_AFTER_WRITE_ENV) == name:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    def _write_once(self, name: str, write: Callable[[str], None]) -> None:
+        """Write to a temporary name, then move it over ``name``; no temporary file stays
+        behind where the store can still be reached."""
         self.fs.create_dir(self.root, recursive=True)
         tmp = self.path(f".{name}.{uuid.uuid4().hex}.tmp")
         try:
             write(tmp)
             self.fs.move(tmp, self.path(name))
         except BaseException:
-            if self.fs.get_file_info(tmp).type != pafs.FileType.NotFound:
-                self.fs.delete_file(tmp)
+            try:
+                if self.fs.get_file_info(tmp).type != pafs.FileType.NotFound:
+                    self.fs.delete_file(tmp)
+            except OSError:
+                pass  # the store is gone: readers skip temporary names
             raise
-        if os.environ.get(KILL_AFTER_WRITE_ENV) == name:
-            os.kill(os.getpid(), signal.SIGKILL)
 
     def write_table(self, name: str, table: pa.Table) -> None:
         """Write ``name`` (Parquet) atomically, tagged with the schema version and table."""
@@ -180,8 +271,12 @@ class RunDir:
                 named, so every command reports it as bad input).
         """
         try:
-            return pq.read_table(self.path(name), filesystem=self.fs)
+            return self._retry(
+                lambda: pq.read_table(self.path(name), filesystem=self.fs), what=f"reading {name}"
+            )
         except (*CORRUPT, OSError) as err:
+            if storage_unavailable(err):
+                raise  # not the file's fault: the store is down
             raise stored_file_error(self.path(name), err) from None
 
     def write_json(self, name: str, data: dict[str, Any]) -> None:
@@ -195,10 +290,16 @@ class RunDir:
 
     def read_json(self, name: str) -> dict[str, Any]:
         """A stored JSON object (errors as :meth:`read_table`)."""
-        try:
+
+        def read() -> bytes:
             with self.fs.open_input_stream(self.path(name)) as src:
-                data = json.loads(src.read().decode())
+                return src.read()
+
+        try:
+            data = json.loads(self._retry(read, what=f"reading {name}").decode())
         except (*CORRUPT, OSError) as err:
+            if storage_unavailable(err):
+                raise  # not the file's fault: the store is down
             raise stored_file_error(self.path(name), err) from None
         if not isinstance(data, dict):
             raise ConfigError("stored file", self.path(name), "is not a JSON object")

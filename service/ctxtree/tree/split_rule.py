@@ -1,17 +1,15 @@
 """Algorithm 1's stopping criterion: whether a trained node splits, and why.
 
-The node is clustered first (:func:`~ctxtree.tree.clustering.partition`) whatever the rule,
-so a leaf still records the K and silhouette its best partition had.
+The node is clustered first (:meth:`ctxtree.tree.algorithm1.Algorithm1.cluster`) whatever
+the rule, so a leaf still records the K and silhouette its best partition had.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from ctxtree.config.tree import ClusteringConfig, TreeConfig
-from ctxtree.tree.clustering import Partition, partition
+from ctxtree.config.tree import TreeConfig
+from ctxtree.tree.clustering import Partition
 
 
 @dataclass(frozen=True)
@@ -26,22 +24,22 @@ class SplitDecision:
 
 def decide_split(
     *,
-    embeddings: np.ndarray,
+    partition: Partition | None,
     node_silhouette: float | None,
     depth: int,
     tree: TreeConfig,
-    clustering: ClusteringConfig,
 ) -> SplitDecision:
     """Apply Algorithm 1's stopping criterion to one trained node.
 
     Args:
-        embeddings: phi_c of the node's members, from the node's own trained critic.
+        partition: the best partition of phi_c of the node's members, from the node's own
+            trained critic (:func:`~ctxtree.tree.clustering.partition`); None: none admissible.
         node_silhouette: the node's silhouette in the partition that created it (None: root).
         depth: the node's depth (root 0).
     """
     if depth >= tree.max_depth:
         return SplitDecision(False, f"max depth {tree.max_depth} reached", None, None)
-    part = partition(embeddings, clustering, min_size=tree.min_cluster_size)
+    part = partition
     if tree.rule == "paper":
         value = node_silhouette
         if value is not None and value >= tree.epsilon:

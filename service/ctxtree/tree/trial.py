@@ -210,8 +210,35 @@ def _process_start() -> float:
     return boot + ticks / os.sysconf("SC_CLK_TCK")
 
 
+class TrialSession(Protocol):
+    """Where a trial reports and finds the checkpoint it resumes from."""
+
+    def checkpoint(self) -> Checkpoint | None:
+        """The checkpoint of an interrupted run of this trial, if any."""
+        ...
+
+    def report(self, metrics: dict[str, Any], checkpoint: Checkpoint | None) -> None:
+        """One iteration's metrics, with a checkpoint (a directory the call may copy)."""
+        ...
+
+
+class TuneSession:
+    """A trial inside Tune: Tune's report and restored checkpoint."""
+
+    def checkpoint(self) -> Checkpoint | None:
+        return tune.get_checkpoint()
+
+    def report(self, metrics: dict[str, Any], checkpoint: Checkpoint | None) -> None:
+        tune.report(metrics, checkpoint=checkpoint)
+
+
 def _report(
-    algo: Algorithm, metrics: dict[str, Any], *, curve: list[dict[str, float]], final: bool
+    algo: Algorithm,
+    metrics: dict[str, Any],
+    *,
+    curve: list[dict[str, float]],
+    final: bool,
+    session: TrialSession,
 ) -> None:
     """Report one iteration; every few, and at the end, with a checkpoint holding ``curve``."""
     metrics = {**metrics, "final": final}
@@ -220,13 +247,18 @@ def _report(
             algo.save_to_path(tmp)
             with open(os.path.join(tmp, CURVE_FILE), "w") as out:
                 json.dump(curve, out)
-            tune.report({**metrics, "now": time.time()}, checkpoint=Checkpoint.from_directory(tmp))
+            session.report({**metrics, "now": time.time()}, Checkpoint.from_directory(tmp))
     else:
-        tune.report({**metrics, "now": time.time()})
+        session.report({**metrics, "now": time.time()}, None)
 
 
 def train_node(
-    config: dict[str, Any], *, job: JobConfig, contexts: ContextSet, plans: PlanSource
+    config: dict[str, Any],
+    *,
+    job: JobConfig,
+    contexts: ContextSet,
+    plans: PlanSource,
+    session: TrialSession | None = None,
 ) -> None:
     """Tune function trainable for the node ``config["node_id"]``.
 
@@ -235,7 +267,9 @@ def train_node(
         contexts: the whole context set; the trial trains on its plan's subset.
         plans: where the node's plan comes from; a node without one returns at once
             without reporting.
+        session: where it reports (None: Tune's; the in-process executor passes its own).
     """
+    session = session or TuneSession()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     plan = plans.plan(config["node_id"])
     if plan is None:
@@ -248,13 +282,14 @@ def train_node(
         "pid": os.getpid(),
         "process_start": _process_start(),
         "proposed_at": float(config.get("proposed_at", math.nan)),
+        "budget_env_steps": plan.env_steps,
     }
     algo = build_algorithm_config(
         job=job, contexts=contexts.subset(list(plan.context_ids)), architecture=plan.architecture
     ).build_algo()
     curve: list[dict[str, float]] = []
     try:
-        checkpoint = tune.get_checkpoint()
+        checkpoint = session.checkpoint()
         if checkpoint is not None:
             algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
             curve = read_curve(checkpoint)
@@ -271,13 +306,13 @@ def train_node(
         def progress(row: dict[str, float], *, final: bool) -> None:
             curve.append({**row, "iteration": float(earlier + row["iteration"])})
             if not final:
-                _report(algo, {**curve[-1], **extra}, curve=curve, final=False)
+                _report(algo, {**curve[-1], **extra}, curve=curve, final=False, session=session)
 
         result = train_policy(
             algo, env_steps=plan.env_steps, progress=progress, stop_return=plan.stop_return
         )
         final = {**curve[-1], "return_mean": result.return_mean, **extra, "train_end": time.time()}
-        _report(algo, final, curve=curve, final=True)
+        _report(algo, final, curve=curve, final=True, session=session)
     finally:
         algo.stop()
 

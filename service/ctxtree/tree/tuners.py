@@ -26,16 +26,23 @@ POLICIES_EXPERIMENT = "baselines"
 
 
 def run_config(
-    job: JobConfig, store: TreeStore, *, name: str, callbacks: tuple[Callback, ...] = ()
+    job: JobConfig,
+    store: TreeStore,
+    *,
+    name: str,
+    callbacks: tuple[Callback, ...] = (),
+    progress_lines: bool = True,
 ) -> tune.RunConfig:
     """The run config of the experiment ``name`` of a run: under ``<run_dir>/tune``, quiet,
-    with progress lines, the job's tracker, its retries and one checkpoint kept per trial."""
+    with progress lines (unless a live view shows progress), the job's tracker, its retries
+    and one checkpoint kept per trial."""
+    lines = [TrialProgress()] if progress_lines else []
     return tune.RunConfig(
         name=name,
         storage_path=store.run.tune_storage(),
         verbose=0,
         # the trials' group in a tracker: "<cell>/algo1", "<cell>/baselines" or the run
-        callbacks=[TrialProgress(), *tracker_callbacks(job, group=_group(store)), *callbacks],
+        callbacks=[*lines, *tracker_callbacks(job, group=_group(store)), *callbacks],
         failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
         checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
     )

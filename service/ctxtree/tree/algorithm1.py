@@ -1,0 +1,272 @@
+"""Algorithm 1 as a loop over an executor: train the ready nodes; for each trained one embed its
+contexts, cluster them (K by silhouette), decide, judge the split that made it, expand; until
+nothing is pending.
+
+:func:`grow` is the loop. Its body for the tree as it stands is :meth:`Algorithm1.step`: judge
+the splits whose children are trained (``tree.prune``, beyond the paper), then for each
+trained node embed its contexts with its critic's context tower, cluster the embeddings,
+apply the split rule and fan out the children as pending nodes, and store the tree. An
+executor (:class:`NodeExecutor`) trains what :meth:`Algorithm1.next` offers, as many nodes at
+once as it can, and hands each ended training back (:meth:`Algorithm1.trained`), which steps
+the tree again, so a node's children start as soon as it is expanded, whatever the rest of
+its level is doing (:mod:`ctxtree.tree.schedule` says what is ready). Executors: Tune's
+experiment (:class:`ctxtree.tree.tune_executor.TuneExecutor`, every cluster's trials in
+parallel) and one process (:class:`ctxtree.tree.local_executor.InProcessExecutor`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from ray.tune import Checkpoint
+
+from ctxtree.config import JobConfig
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.run_dir import storage_fault
+from ctxtree.training.policy import load_f1
+from ctxtree.tree.clustering import Partition, partition
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, continuation_id
+from ctxtree.tree.progress import log
+from ctxtree.tree.prune import Judgement, finish_judgement, start_judgement
+from ctxtree.tree.schedule import TreeWork, next_work, tree_finished
+from ctxtree.tree.split_rule import SplitDecision, decide_split
+from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
+from ctxtree.tree.trial import node_budget
+from ctxtree.tree.tuners import record_trial
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """How one node's training ended, as an executor hands it back."""
+
+    node_id: str
+    checkpoint: Checkpoint | None
+    metrics: dict[str, Any]
+    """The trial's last report (``final`` set when it trained to the end)."""
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class Next:
+    """What the tree offers an executor now."""
+
+    node_id: str | None
+    """A pending node to train now (largest first); None: none for now."""
+    finished: bool = False
+    """Nothing is left to train, judge or expand, and nothing is training."""
+
+
+class NodeExecutor(Protocol):
+    """Trains the tree's nodes: Tune's experiment, or one process."""
+
+    def run(self, tree: Algorithm1) -> None:
+        """Train the nodes ``tree.next()`` offers and hand each ended training to
+        ``tree.trained()``, until ``tree.next()`` says the tree is finished."""
+        ...
+
+
+def grow(tree: Algorithm1, executor: NodeExecutor) -> None:
+    """Algorithm 1 until nothing is pending: finish what a killed run left (judgements,
+    expansions), then train the ready nodes, each ended one stepping the tree."""
+    tree.step()
+    if not tree.finished():
+        executor.run(tree)
+
+
+class Algorithm1:
+    """One growing tree: its nodes, stored after every change, and the steps of Algorithm 1."""
+
+    def __init__(
+        self, *, job: JobConfig, store: TreeStore, contexts: ContextSet, state: TreeState
+    ) -> None:
+        self.job, self.store, self.contexts, self.state = job, store, contexts, state
+        self.live: set[str] = set()
+        """Nodes whose training has not ended (offered to the executor, or running)."""
+        self.judging: dict[str, Judgement] = {}
+        self.storage_error: Exception | None = None
+        """Set when the run's storage filled up or cannot be reached (StorageFull,
+        StorageUnavailable): no new trainings; the run stops, resumable."""
+
+    # ---------------------------------------------------------------- the loop's body
+
+    def step(self, *, changed: bool = False) -> None:
+        """Everything the tree allows now, short of training: judge, then embed, cluster,
+        decide and fan out each trained node; store the tree when anything changed."""
+        changed = self.judge() or changed
+        for node in self._work().expand:
+            embeddings = self.embed(node)  # phi_c(c_i) of the node's contexts
+            clusters = self.cluster(node, embeddings)  # K-means (or DBSCAN), K by silhouette
+            decision = self.decide(node, clusters)  # the split rule
+            self.fan_out(node, embeddings, decision)  # the children, pending
+            changed = True
+        if changed:
+            self._store()
+
+    def judge(self) -> bool:
+        """Collect finished judgements (did a split pay?) and start those now ready."""
+        changed = False
+        for parent_id, judgement in list(self.judging.items()):
+            if judgement.ready():
+                del self.judging[parent_id]
+                verdict = finish_judgement(self.job, self.state, judgement)
+                log(f"node {parent_id}: {verdict.summary()}")
+                changed = True
+        for parent in self._work().judge:
+            self.judging[parent.node_id] = start_judgement(
+                self.job, self.contexts, parent, self.state
+            )
+        return changed
+
+    def embed(self, node: NodeRecord) -> np.ndarray:
+        """phi_c of the node's contexts, from its own critic's context tower."""
+        members = self.contexts.subset(node.members)
+        return load_f1(node.trained_checkpoint()).context_embeddings(
+            members.observed, metric=self.job.clustering.metric
+        )
+
+    def cluster(self, node: NodeRecord, embeddings: np.ndarray) -> Partition | None:
+        """The best partition of the embeddings (None: none admissible, or max depth)."""
+        if node.depth >= self.job.tree.max_depth:
+            return None
+        return partition(embeddings, self.job.clustering, min_size=self.job.tree.min_cluster_size)
+
+    def decide(self, node: NodeRecord, clusters: Partition | None) -> SplitDecision:
+        """Apply the split rule and record its decision in the node."""
+        decision = decide_split(
+            partition=clusters,
+            node_silhouette=node.node_silhouette,
+            depth=node.depth,
+            tree=self.job.tree,
+        )
+        node.split, node.split_reason = decision.split, decision.reason
+        node.rule_value = decision.rule_value
+        if decision.partition is not None:
+            node.k, node.k_silhouette = decision.partition.k, decision.partition.silhouette
+        log(f"node {node.node_id}: {'split' if decision.split else 'leaf'} - {decision.reason}")
+        return decision
+
+    def fan_out(self, node: NodeRecord, embeddings: np.ndarray, decision: SplitDecision) -> None:
+        """Store the node's embeddings and add its children (and its continuation, the
+        alternative they are judged against) as pending nodes."""
+        part = decision.partition if decision.split else None
+        member_ids = self.contexts.subset(node.members).ids
+        self.state.embeddings[node.node_id] = NodeEmbeddings(
+            member_ids, embeddings, None if part is None else part.labels
+        )
+        if part is None:
+            return
+        kids = children(self.job, node, member_ids, part)
+        for child in kids:
+            self.state.nodes[child.node_id] = child
+        if self.job.tree.prune and self.job.tree.judge_against == "continued":
+            alternative = continuation(self.job, node, kids)
+            self.state.nodes[alternative.node_id] = alternative
+
+    # ---------------------------------------------------------------- the executor's side
+
+    def next(self) -> Next:
+        """A pending node to train now, none for now, or finished (after stepping the tree:
+        while nothing trains, an executor's polling is what moves judgements on)."""
+        self.step()
+        if self.storage_error is not None:
+            return Next(None, finished=not self.live)
+        work = self._work()
+        if work.train:
+            node = work.train[0]
+            self.live.add(node.node_id)
+            log(f"node {node.node_id}: training ({node.n_contexts} contexts)")
+            return Next(node.node_id)
+        busy = self.live or self.judging or work.judge or work.expand
+        return Next(None, finished=not busy)
+
+    def running(self, node_ids: set[str]) -> None:
+        """The nodes the executor is training now; then step the tree."""
+        self.live = set(node_ids)
+        self.step()
+
+    def trained(self, outcome: TrialOutcome) -> None:
+        """Record an ended training in its node (if still pending), then step the tree."""
+        node = self.state.nodes.get(outcome.node_id)
+        self.live.discard(outcome.node_id)
+        if node is None or node.status != NodeStatus.PENDING:
+            return  # a resumed trial of a node recorded before the kill (it trained nothing)
+        fault = storage_fault(outcome.error)
+        if fault is not None:  # not the node's fault: it stays pending for the rerun
+            self.storage_error = type(fault)(f"node {node.node_id}'s trial: {fault}")
+            return
+        record_trial(
+            node,
+            self.state,
+            checkpoint=outcome.checkpoint,
+            metrics=outcome.metrics,
+            error=outcome.error,
+        )
+        self.step(changed=True)
+
+    def finished(self) -> bool:
+        """Nothing left to train, judge or expand."""
+        return tree_finished(self.state, prune=self.job.tree.prune)
+
+    # ---------------------------------------------------------------- details
+
+    def _work(self) -> TreeWork:
+        return next_work(self.state, prune=self.job.tree.prune, busy=self.live | set(self.judging))
+
+    def _store(self) -> None:
+        """Write the tree (after every change); a full or unreachable storage stops new
+        trainings (the last write stays)."""
+        if self.storage_error is not None:
+            return
+        try:
+            self.store.write_tree(self.state)
+        except OSError as err:
+            fault = storage_fault(err)
+            if fault is None:
+                raise
+            self.storage_error = type(fault)(f"writing the tree: {fault}")
+
+
+def children(
+    job: JobConfig, node: NodeRecord, member_ids: np.ndarray, part: Partition
+) -> list[NodeRecord]:
+    """The pending children of a node that splits by ``part`` (to be judged after the share
+    ``tree.judge_at`` of their budget)."""
+    kids = [
+        NodeRecord(
+            node_id=f"{node.node_id}.{j}",
+            parent_id=node.node_id,
+            depth=node.depth + 1,
+            algorithm=node.algorithm,
+            n_contexts=int(np.sum(part.labels == j)),
+            members=[int(c) for c in member_ids[part.labels == j]],
+            node_silhouette=part.child_silhouette(j),
+            centroid=part.centroids[j].astype(np.float32).tolist(),
+        )
+        for j in range(part.k)
+    ]
+    if job.tree.init == "continue":  # a child restores its parent's algorithm
+        for kid in kids:
+            kid.start_steps = node.start_steps + node.env_steps
+    if job.tree.prune and job.tree.judge_at < 1:
+        for kid in kids:
+            kid.target_steps = max(1, round(job.tree.judge_at * node_budget(job, kid.n_contexts)))
+    return kids
+
+
+def continuation(job: JobConfig, node: NodeRecord, kids: list[NodeRecord]) -> NodeRecord:
+    """The compute-matched alternative of a split: ``node``'s algorithm restored and trained
+    on, on all its contexts, for the env steps its children train before their judgement."""
+    return NodeRecord(
+        node_id=continuation_id(node.node_id),
+        parent_id=node.node_id,
+        depth=node.depth + 1,
+        algorithm=node.algorithm,
+        n_contexts=node.n_contexts,
+        members=list(node.members),
+        role=NodeRole.CONTINUATION,
+        split=False,
+        start_steps=node.start_steps + node.env_steps,
+        target_steps=sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids),
+    )

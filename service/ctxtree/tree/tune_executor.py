@@ -1,0 +1,169 @@
+"""Tune as Algorithm 1's executor: the whole tree is one Tune experiment whose trials are its
+nodes (one CPU each, as many at once as the cluster has CPUs; Tune runs are never nested in
+trials).
+
+Two thin adapters connect Tune to the tree they are given (:class:`Algorithm1`): a Searcher
+that proposes what ``tree.next()`` offers as trials, and a Callback that tells the tree which
+trials are live and hands each ended one back. The experiment runs through ``tune.run``, which
+takes the adapters afresh on every invocation, also when it resumes a killed experiment from
+its saved state (interrupted trials resume from their checkpoints): nothing of the tree is
+pickled into the experiment, and no global connects them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from typing import Any
+
+import ray
+from ray import tune
+from ray.tune import Callback, ResumeConfig
+from ray.tune.experiment import Trial
+from ray.tune.search import Searcher
+
+from ctxtree import console
+from ctxtree.config import JobConfig
+from ctxtree.envs.contexts import ContextSet
+from ctxtree.interrupts import tune_running
+from ctxtree.run_dir import RunDir
+from ctxtree.tree.algorithm1 import Algorithm1, TrialOutcome
+from ctxtree.tree.live_view import LiveView
+from ctxtree.tree.progress import log
+from ctxtree.tree.store import TreeStore
+from ctxtree.tree.trial import StoredPlans, trial_trainable
+from ctxtree.tree.tuners import run_config
+
+EXPERIMENT = "tree"
+"""The tree's Tune experiment, under ``<run_dir>/tune``."""
+
+
+class NodeSearcher(Searcher):
+    """Proposes ``{"node_id": ..., "proposed_at": ...}`` for what the tree offers
+    (``proposed_at``: when, so that a trial can report how long it waited)."""
+
+    def __init__(self, tree: Algorithm1) -> None:
+        super().__init__()
+        self.tree = tree
+
+    def set_search_properties(self, metric: str | None, mode: str | None, config: dict, **spec):
+        return True
+
+    def suggest(self, trial_id: str) -> dict | None:
+        offer = self.tree.next()
+        if offer.finished:
+            return Searcher.FINISHED  # type: ignore[return-value]  # Tune's own sentinel, a str
+        if offer.node_id is None:
+            return None
+        return {"node_id": offer.node_id, "proposed_at": time.time()}
+
+    def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False):
+        """The Callback records trials (it sees their checkpoints); nothing to learn here."""
+
+    def save_to_dir(self, checkpoint_dir: str, session_str: str = "default") -> None:
+        """The tree's state is its store; this searcher has nothing of its own to save."""
+
+    def restore_from_dir(self, checkpoint_dir: str) -> None:
+        """See :meth:`save_to_dir`: a resumed experiment reads the tree from the store."""
+
+
+class GrowthCallback(Callback):
+    """Tells the tree which trials are live before Tune asks for more, and hands each ended
+    trial back."""
+
+    def __init__(self, tree: Algorithm1) -> None:
+        self.tree = tree
+
+    def on_step_begin(self, iteration: int, trials: list, **info: Any) -> None:
+        self.tree.running(
+            {
+                str(t.config["node_id"])
+                for t in trials
+                if "node_id" in t.config and t.status not in (Trial.TERMINATED, Trial.ERROR)
+            }
+        )
+
+    def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self.tree.trained(outcome_of(trial, failed=False))
+
+    def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self.tree.trained(outcome_of(trial, failed=True))
+
+
+class TuneExecutor:
+    """Trains the tree's nodes as the trials of one Tune experiment, resumed after a kill."""
+
+    def __init__(self, *, job: JobConfig, store: TreeStore, contexts: ContextSet) -> None:
+        self.job, self.store, self.contexts = job, store, contexts
+
+    def run(self, tree: Algorithm1) -> None:
+        """Run the experiment until the tree is finished (or Tune stops: a signal)."""
+        experiment = f"{self.store.run.tune_storage()}/{EXPERIMENT}"
+        resume = resumable(experiment)
+        if resume:
+            log(f"restoring the tree's trials from {experiment}")
+        view = LiveView(tree) if LiveView.wanted() else None  # on a terminal
+        callbacks = (GrowthCallback(tree), *([view] if view else []))
+        config = run_config(
+            self.job, self.store, name=EXPERIMENT, callbacks=callbacks, progress_lines=not view
+        )
+        trainable = trial_trainable(
+            job=self.job,
+            contexts=self.contexts,
+            plans=StoredPlans(job=self.job, run_dir=self.store.run.location),
+        )
+        shown = console.live(view.lines) if view else contextlib.nullcontext()
+        with tune_running(), shown:
+            tune.run(
+                trainable,
+                name=config.name,
+                storage_path=config.storage_path,
+                verbose=config.verbose,
+                callbacks=config.callbacks,
+                max_failures=config.failure_config.max_failures,
+                checkpoint_config=config.checkpoint_config,
+                search_alg=NodeSearcher(tree),
+                num_samples=-1,
+                # a node's trial runs in the process of an ended one (no process start per
+                # node: bench/tree_wall.py measured 1.36x -> 1.06x the lower bound)
+                reuse_actors=True,
+                # every CPU busy at once: nodes proposed together start together
+                max_concurrent_trials=max(1, int(ray.cluster_resources().get("CPU", 1))),
+                raise_on_failed_trial=False,
+                # errored trials stay errored: their nodes are stored as failed
+                resume_config=ResumeConfig() if resume else None,
+            )
+
+
+def resumable(experiment: str) -> bool:
+    """Whether Tune saved the state of ``experiment`` (a path or URI): its trials resume.
+
+    An experiment killed before its first save has none and starts afresh (its nodes are in
+    the store, so nothing is lost).
+    """
+    return any(n.startswith("experiment_state-") for n in RunDir(experiment).entries())
+
+
+def outcome_of(trial: Trial, *, failed: bool) -> TrialOutcome:
+    """An ended trial as the tree records it."""
+    return TrialOutcome(
+        node_id=str(trial.config.get("node_id")),
+        checkpoint=trial.checkpoint,
+        metrics=trial.last_result or {},
+        error=_trial_error(trial) if failed else None,
+    )
+
+
+def _trial_error(trial: Trial) -> str:
+    """A failed trial's error: Tune's error file, on the driver (it reaches the run's storage
+    only at Tune's next sync) or else in storage; its own failure to read (a file truncated
+    by a full disk) is the error then."""
+    local = trial.error_file
+    try:
+        if local is not None and os.path.exists(local):
+            with open(local) as src:
+                return src.read()
+        return str(trial.get_error() or f"trial {trial.trial_id} failed (no error file)")
+    except Exception as err:
+        return f"trial {trial.trial_id} failed; its error could not be read ({err!r})"
