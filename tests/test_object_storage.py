@@ -184,3 +184,34 @@ def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
     nodes = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
     assert list(nodes.index) == ["0", "0.0", "0.1"] and (nodes.status == "done").all()
     assert err.count("node 0: training") == 1  # the root was not trained again
+
+
+def test_a_store_that_stays_away_stops_the_run_in_one_line_and_the_rerun_finishes(s3, tmp_path):
+    uri = f"{s3}/away"
+    job = toy_job_file(tmp_path)
+    moto_port = int(os.environ["AWS_ENDPOINT_URL"].rsplit(":", 1)[1])
+    proxy = CuttableProxy(moto_port, free_port())
+    env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{proxy.port}", RETRY_ENV: "5"}
+    first = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
+    run = RunDir(uri)
+    deadline = time.time() + 600
+    while not _root_done(run):
+        assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
+        time.sleep(0.5)
+    proxy.cut()  # and it stays away until the run has given up
+    _, err = first.communicate(timeout=900)
+    assert first.returncode == 75, err[-3000:]
+    ours = [line for line in err.splitlines() if line.startswith("ctxtree:")]
+    assert len(ours) == 1 and "storage unavailable" in ours[0], ours
+    assert f"resume with: ctxtree run {job} --run-dir {uri}" in ours[0]
+    assert "Traceback" not in err.split(ours[0])[1]  # nothing after the line
+    stored = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
+    assert "failed" not in set(stored.status)  # the store's fault, not the nodes'
+    proxy.restore()
+    again = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
+    _, more = again.communicate(timeout=900)
+    proxy.cut()
+    assert again.returncode == 0, more[-3000:]
+    nodes = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
+    assert "node 0: training" not in more  # the root was not trained again
