@@ -1,2 +1,3 @@
-"""Algorithm 1: the driver, the node trial, clustering and the split rule, the stored tree, its
-view and the composite policy that routes each context to its leaf."""
+"""Algorithm 1: its loop and executors (Tune's experiment, one process), the node trial,
+clustering and the split rule, the node record and the stored tree, its view and the
+composite policy that routes each context to its leaf."""

@@ -1,9 +1,9 @@
 """What the cluster tree can do next, read from the tree alone: nodes to train, splits to
 judge, trained nodes to expand.
 
-The driver asks after every event (a trial ended, a judgement came back), so a node's
-children start as soon as that node is expanded, whatever its siblings and cousins are
-doing; and because the answer depends only on the stored tree, a resumed driver picks up
+Algorithm 1's loop asks after every event (a trial ended, a judgement came back), so a
+node's children start as soon as that node is expanded, whatever its siblings and cousins
+are doing; and because the answer depends only on the stored tree, a resumed driver picks up
 exactly where a killed one stopped. Under ``tree.prune`` a trained node waits for its
 siblings: the split that made them is judged first, and the children of an undone split are
 never expanded.

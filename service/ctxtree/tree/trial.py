@@ -5,12 +5,13 @@ A :class:`TrialPlan` says what the trial trains on, where it starts from, its bu
 by :func:`node_budget`, the one place that knows the budget rules), its critic architecture
 and its early stop. A trial gets its plan from a :class:`PlanSource`: the baselines' plans
 are fixed when their Tuner is made (:class:`FixedPlans`); a tree node's plan is read from the
-run's store when its trial starts (:class:`StoredPlans`), since the tree's one Tuner is made
-before its nodes exist. :func:`train_node` builds the job's algorithm on the planned
+run's store when its trial starts (:class:`StoredPlans`), since the tree's one experiment
+starts before its nodes exist. :func:`train_node` builds the job's algorithm on the planned
 contexts, optionally starts from the parent's weights (``init: parent``; the context
 statistics stay the child's own), resumes from Tune's last checkpoint after an interruption,
-and reports every iteration with a checkpoint every few iterations and at the end; each
-checkpoint holds the training curve so far (:func:`read_curve`).
+and reports every iteration to its :class:`TrialSession` (Tune's, or the in-process
+executor's) with a checkpoint every few iterations and at the end; each checkpoint holds the
+training curve so far (:func:`read_curve`).
 """
 
 from __future__ import annotations
