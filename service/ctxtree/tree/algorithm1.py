@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from ray.tune import Checkpoint
+from ray.train import Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet

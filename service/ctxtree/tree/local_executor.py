@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ray.tune import Checkpoint
+from ray.train import Checkpoint
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.envs.contexts import ContextSet

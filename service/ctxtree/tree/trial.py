@@ -30,7 +30,7 @@ import ray
 from ray import tune
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.core import DEFAULT_MODULE_ID
-from ray.tune import Checkpoint
+from ray.train import Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.config.training import Architecture

@@ -33,7 +33,7 @@ from ctxtree.tree.live_view import LiveView
 from ctxtree.tree.progress import log
 from ctxtree.tree.store import TreeStore
 from ctxtree.tree.trial import StoredPlans, trial_trainable
-from ctxtree.tree.tuners import run_config
+from ctxtree.tree.tuners import KEEP_CHECKPOINTS, trial_callbacks
 
 EXPERIMENT = "tree"
 """The tree's Tune experiment, under ``<run_dir>/tune``."""
@@ -104,9 +104,11 @@ class TuneExecutor:
         if resume:
             log(f"restoring the tree's trials from {experiment}")
         view = LiveView(tree) if LiveView.wanted() else None  # on a terminal
-        callbacks = (GrowthCallback(tree), *([view] if view else []))
-        config = run_config(
-            self.job, self.store, name=EXPERIMENT, callbacks=callbacks, progress_lines=not view
+        callbacks = trial_callbacks(
+            self.job,
+            self.store,
+            extra=(GrowthCallback(tree), *([view] if view else [])),
+            progress_lines=view is None,
         )
         trainable = trial_trainable(
             job=self.job,
@@ -117,12 +119,12 @@ class TuneExecutor:
         with tune_running(), shown:
             tune.run(
                 trainable,
-                name=config.name,
-                storage_path=config.storage_path,
-                verbose=config.verbose,
-                callbacks=config.callbacks,
-                max_failures=config.failure_config.max_failures,
-                checkpoint_config=config.checkpoint_config,
+                name=EXPERIMENT,
+                storage_path=self.store.run.tune_storage(),
+                verbose=0,
+                callbacks=callbacks,
+                max_failures=self.job.tree.max_failures,
+                checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
                 search_alg=NodeSearcher(tree),
                 num_samples=-1,
                 # a node's trial runs in the process of an ended one (no process start per

@@ -8,7 +8,8 @@ from __future__ import annotations
 from typing import Any
 
 from ray import tune
-from ray.tune import Callback, Checkpoint
+from ray.train import Checkpoint
+from ray.tune import Callback
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
@@ -25,26 +26,36 @@ POLICIES_EXPERIMENT = "baselines"
 """The experiment of a fixed set of policies (the baselines), under ``<run_dir>/tune``."""
 
 
-def run_config(
+KEEP_CHECKPOINTS = 1
+"""Checkpoints kept per trial (the last: a node's next stage and a resume need no other)."""
+
+
+def trial_callbacks(
     job: JobConfig,
     store: TreeStore,
     *,
-    name: str,
-    callbacks: tuple[Callback, ...] = (),
+    extra: tuple[Callback, ...] = (),
     progress_lines: bool = True,
+) -> list[Callback]:
+    """The callbacks of every experiment of a run: progress lines (unless a live view shows
+    progress), the job's tracker (its group "<cell>/algo1", "<cell>/baselines" or the run),
+    then ``extra``."""
+    lines = [TrialProgress()] if progress_lines else []
+    return [*lines, *tracker_callbacks(job, group=_group(store)), *extra]
+
+
+def run_config(
+    job: JobConfig, store: TreeStore, *, name: str, callbacks: tuple[Callback, ...] = ()
 ) -> tune.RunConfig:
     """The run config of the experiment ``name`` of a run: under ``<run_dir>/tune``, quiet,
-    with progress lines (unless a live view shows progress), the job's tracker, its retries
-    and one checkpoint kept per trial."""
-    lines = [TrialProgress()] if progress_lines else []
+    with :func:`trial_callbacks`, the job's retries and one checkpoint kept per trial."""
     return tune.RunConfig(
         name=name,
         storage_path=store.run.tune_storage(),
         verbose=0,
-        # the trials' group in a tracker: "<cell>/algo1", "<cell>/baselines" or the run
-        callbacks=[*lines, *tracker_callbacks(job, group=_group(store)), *callbacks],
+        callbacks=trial_callbacks(job, store, extra=callbacks),
         failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
-        checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
+        checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
     )
 
 
