@@ -52,6 +52,14 @@ def _root_done(run: RunDir) -> bool:
     return nodes.loc["0", "status"] == "done" and len(nodes) > 1
 
 
+def _wait_for_root(run: RunDir, proc) -> None:
+    """Until the root is trained and its children stored (the run still going)."""
+    deadline = time.time() + 600
+    while not _root_done(run):
+        assert time.time() < deadline and proc.poll() is None, proc.stderr.read()[-3000:]
+        time.sleep(0.5)
+
+
 @pytest.fixture(scope="module")
 def s3_run(s3, tmp_path_factory) -> str:
     """A toy tree run into the bucket, SIGKILLed after its root and resumed to the end."""
@@ -60,10 +68,7 @@ def s3_run(s3, tmp_path_factory) -> str:
     first = ctxtree_process("run", str(job), "--run-dir", uri)
     run = RunDir(uri)
     try:
-        deadline = time.time() + 600
-        while not _root_done(run):
-            assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
-            time.sleep(0.5)
+        _wait_for_root(run, first)
     finally:
         os.killpg(first.pid, signal.SIGKILL)
         first.wait()
@@ -152,21 +157,23 @@ def test_a_store_that_comes_back_is_waited_for():
         retrying(lambda: (_ for _ in ()).throw(OSError("Access Denied")), what="x", seconds=30)
 
 
+def _behind_a_proxy(*, retry_s: int) -> tuple[CuttableProxy, dict[str, str]]:
+    """A cuttable proxy in front of the module's S3 server, and the environment that sends
+    a run through it with a retry window of ``retry_s``."""
+    moto_port = int(os.environ["AWS_ENDPOINT_URL"].rsplit(":", 1)[1])
+    proxy = CuttableProxy(moto_port, free_port())
+    return proxy, {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{proxy.port}", RETRY_ENV: str(retry_s)}
+
+
 def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
     """The store cut for 20 s while the tree trains (the run reaches it through a proxy):
     the run waits it out, or stops in one line and the rerun finishes; no node fails, the
     root is trained once."""
-    uri = f"{s3}/outage"
-    job = toy_job_file(tmp_path)
-    moto_port = int(os.environ["AWS_ENDPOINT_URL"].rsplit(":", 1)[1])
-    proxy = CuttableProxy(moto_port, free_port())
-    env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{proxy.port}", RETRY_ENV: "60"}
+    uri, job = f"{s3}/outage", toy_job_file(tmp_path)
+    proxy, env = _behind_a_proxy(retry_s=60)
     first = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
     run = RunDir(uri)  # the test itself reaches the store directly
-    deadline = time.time() + 600
-    while not _root_done(run):
-        assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
-        time.sleep(0.5)
+    _wait_for_root(run, first)
     proxy.cut()
     time.sleep(20)
     proxy.restore()
@@ -187,17 +194,11 @@ def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
 
 
 def test_a_store_that_stays_away_stops_the_run_in_one_line_and_the_rerun_finishes(s3, tmp_path):
-    uri = f"{s3}/away"
-    job = toy_job_file(tmp_path)
-    moto_port = int(os.environ["AWS_ENDPOINT_URL"].rsplit(":", 1)[1])
-    proxy = CuttableProxy(moto_port, free_port())
-    env = {"AWS_ENDPOINT_URL": f"http://127.0.0.1:{proxy.port}", RETRY_ENV: "5"}
+    uri, job = f"{s3}/away", toy_job_file(tmp_path)
+    proxy, env = _behind_a_proxy(retry_s=5)
     first = ctxtree_process("run", str(job), "--run-dir", uri, extra_env=env)
     run = RunDir(uri)
-    deadline = time.time() + 600
-    while not _root_done(run):
-        assert time.time() < deadline and first.poll() is None, first.stderr.read()[-3000:]
-        time.sleep(0.5)
+    _wait_for_root(run, first)
     proxy.cut()  # and it stays away until the run has given up
     _, err = first.communicate(timeout=900)
     assert first.returncode == 75, err[-3000:]
