@@ -24,24 +24,19 @@ import gymnasium as gym
 import numpy as np
 
 from ctxtree.envs import env_config, make_env
-from ctxtree.envs.carl_family import (
-    CARLAcrobot,
-    CARLCartPole,
-    CARLPendulum,
-    carl_contexts,
-)
-from ctxtree.envs.classic_vector import VECTOR_FAMILIES
+from ctxtree.envs.carl_family import carl_class, carl_contexts
 from ctxtree.envs.contexts import sample_contexts
-from ctxtree.envs.registry import make_vector_env
+from ctxtree.envs.registry import make_vector_env, vector_env_class
+from ctxtree.families import family_spec
 from ctxtree.job import load_job
 
 from common import bench_parser, min_median, write_result
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
-CARL = {
-    "pendulum": (CARLPendulum, "Pendulum-v1", "dummy-pendulum"),
-    "cartpole": (CARLCartPole, "CartPole-v1", "dummy-cartpole"),
-    "acrobot": (CARLAcrobot, "Acrobot-v1", "dummy-acrobot"),
+CARL_JOBS = {  # the CARL families and the job whose contexts each is timed on
+    "pendulum": "dummy-pendulum",
+    "cartpole": "dummy-cartpole",
+    "acrobot": "dummy-acrobot",
 }
 TARGET_OVERHEAD = 0.15
 NUMPY_COPIES = 16
@@ -68,7 +63,9 @@ def makers(family: str) -> dict[str, Callable[[], gym.Env]]:
             "ctxtree": lambda: make_env(env_config(family=family, contexts=cs)),
             "or_gym": raw,
         }
-    carl_cls, env_id, job = CARL[family]
+    source, job = family_spec(family).carl, CARL_JOBS[family]
+    assert source is not None
+    carl_cls, env_id = carl_class(source.carl_class), source.gym_id
     cfg, cs = _job_contexts(job)
     steps = cfg.env.max_episode_steps
     return {
@@ -133,7 +130,7 @@ def time_vector(make: Callable[[], gym.Env], steps: int, copies: int = 8) -> flo
 
 def time_numpy(family: str, steps: int, copies: int = NUMPY_COPIES) -> float:
     """Env steps/s of the family's numpy vector env (what training steps), random actions."""
-    cfg, cs = _job_contexts(CARL[family][2])
+    cfg, cs = _job_contexts(CARL_JOBS[family])
     venv = make_vector_env(
         {
             **env_config(family=family, contexts=cs, max_episode_steps=cfg.env.max_episode_steps),
@@ -158,7 +155,7 @@ def measure(families: list[str], steps: int, repeats: int) -> dict[str, list[flo
                 for mode, timer in (("single", time_single), ("vector8", time_vector)):
                     key = f"{family}/{impl}/{mode}"
                     samples.setdefault(key, []).append(timer(make, steps))
-            if family in VECTOR_FAMILIES:
+            if vector_env_class(family) is not None:
                 key = f"{family}/ctxtree/numpy{NUMPY_COPIES}"
                 samples.setdefault(key, []).append(time_numpy(family, steps * 10))
     return samples
@@ -175,7 +172,7 @@ def main() -> None:
     samples = measure(families, args.steps, args.repeats)
     table = {k: min_median(v) for k, v in samples.items()}
     overhead = {}
-    for family in CARL:
+    for family in CARL_JOBS:
         for mode in ("single", "vector8"):
             ours = table[f"{family}/ctxtree/{mode}"]["median"]
             carl = table[f"{family}/carl/{mode}"]["median"]
@@ -186,7 +183,7 @@ def main() -> None:
             / table[f"{family}/carl/single"]["median"],
             1,
         )
-        for family in CARL
+        for family in CARL_JOBS
     }
     worst = max(overhead.values())
     for key, row in table.items():

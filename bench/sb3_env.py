@@ -17,8 +17,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from ctxtree.envs import CONTEXT, OBS, make_env
-from ctxtree.envs.classic_vector import VECTOR_FAMILIES
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.envs.registry import vector_env_class
 
 
 class ContextStandardiser:
@@ -58,7 +58,10 @@ class NumpyVecEnv(VecEnv):
 
     def __init__(self, config: dict[str, Any], *, num_envs: int) -> None:
         contexts = ContextSet.from_payload(config["contexts"])
-        self.venv = VECTOR_FAMILIES[config["family"]](
+        vector_cls = vector_env_class(config["family"])
+        if vector_cls is None:
+            raise ValueError(f"family {config['family']!r} has no numpy vector env")
+        self.venv = vector_cls(
             contexts=contexts,
             num_envs=num_envs,
             max_episode_steps=config.get("max_episode_steps"),

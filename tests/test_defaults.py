@@ -7,28 +7,33 @@ import pytest
 from ctxtree.config import ConfigError
 from ctxtree.config.defaults import DEFAULTS, resolve_hyperparameters
 from ctxtree.config.training import Hyperparameters, TrainingConfig
+from ctxtree.families import family_spec
 from ctxtree.job import parse_job
 
 from conftest import job_dict
 
 
 def test_family_and_algorithm_entries_override_the_general_ones():
+    pendulum_defaults = family_spec("pendulum").training_defaults
     ppo = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "asset_allocation")
-    assert ppo.minibatch_size == DEFAULTS[("*", "*")]["minibatch_size"]
-    assert ppo.num_envs_per_env_runner == DEFAULTS[("*", "*")]["num_envs_per_env_runner"]
+    assert ppo.minibatch_size == DEFAULTS["*"]["minibatch_size"]
+    assert ppo.num_envs_per_env_runner == DEFAULTS["*"]["num_envs_per_env_runner"]
     cartpole = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "cartpole")
-    assert cartpole.minibatch_size == DEFAULTS[("cartpole", "ppo")]["minibatch_size"]
+    assert (
+        cartpole.minibatch_size
+        == family_spec("cartpole").training_defaults["ppo"]["minibatch_size"]
+    )
     pendulum = resolve_hyperparameters(TrainingConfig(algorithm="ppo"), "pendulum")
-    assert pendulum.minibatch_size == DEFAULTS[("pendulum", "ppo")]["minibatch_size"]
-    assert pendulum.gamma == DEFAULTS[("pendulum", "ppo")]["gamma"]  # (pendulum, ppo) last
+    assert pendulum.minibatch_size == pendulum_defaults["ppo"]["minibatch_size"]
+    assert pendulum.gamma == pendulum_defaults["ppo"]["gamma"]  # (pendulum, ppo) last
     appo = resolve_hyperparameters(TrainingConfig(algorithm="appo"), "pendulum")
-    assert appo.minibatch_size == DEFAULTS[("pendulum", "*")]["minibatch_size"]
+    assert appo.minibatch_size == pendulum_defaults["*"]["minibatch_size"]
     a2c = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "cartpole")
-    assert a2c.lr == DEFAULTS[("*", "a2c")]["lr"] and a2c.minibatch_size is None
+    assert a2c.lr == DEFAULTS["a2c"]["lr"] and a2c.minibatch_size is None
     assert a2c.num_epochs == 1
     a2c_pendulum = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "pendulum")
     assert a2c_pendulum.num_envs_per_env_runner == 4  # (pendulum, a2c) beats (*, *)
-    assert a2c_pendulum.gamma == DEFAULTS[("pendulum", "*")]["gamma"]
+    assert a2c_pendulum.gamma == pendulum_defaults["*"]["gamma"]
 
 
 def test_the_jobs_values_win():

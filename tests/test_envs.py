@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env
 from ctxtree.envs.asset_allocation import AssetAllocationContextEnv
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.families import FAMILIES, family_spec
 from ctxtree.job import load_job, parse_job
 
 from conftest import JOBS, feature, job_dict
@@ -20,7 +24,21 @@ EFFECTIVE = {
     "acrobot": ("LINK_LENGTH_1", 1.0, 2.0),
     "asset_allocation": ("buy_1", 0.01, 0.5),
     "toy": ("c2", 4.0, 5.0),
+    "mountain_car_continuous": ("power", 0.0015, 0.003),
 }
+
+
+def test_every_family_is_checked_here():
+    assert set(EFFECTIVE) == set(FAMILIES)
+
+
+def test_a_vector_env_does_not_import_carl():
+    """Training's numpy vector envs start without CARL's 0.7 s import (CARL is lazy)."""
+    code = (
+        "import sys; import ctxtree.envs.pendulum, ctxtree.envs.cartpole, ctxtree.envs.acrobot;"
+        "import ctxtree.job; assert 'carl' not in sys.modules, 'carl imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def _env(family: str, rows: list[dict[str, float]], dummy: list[float] | None = None):
@@ -174,17 +192,17 @@ def test_asset_allocation_price_trends():
     assert slope[0] > 0.5 and abs(slope[1]) < 0.2 and slope[2] < -0.5
 
 
-@pytest.mark.parametrize("family", ["pendulum", "cartpole", "acrobot"])
-def test_parameter_table_matches_carls_declarations(family):
-    from ctxtree.envs import carl_family
-    from ctxtree.envs.parameters import FAMILY_PARAMETERS
+CARL_FAMILIES = [name for name, spec in FAMILIES.items() if spec.carl is not None]
 
-    carl = {
-        "pendulum": carl_family.CARLPendulum,
-        "cartpole": carl_family.CARLCartPole,
-        "acrobot": carl_family.CARLAcrobot,
-    }[family].get_context_features()
-    for name, spec in FAMILY_PARAMETERS[family].items():
+
+@pytest.mark.parametrize("family", CARL_FAMILIES)
+def test_parameter_table_matches_carls_declarations(family):
+    from ctxtree.envs.carl_family import carl_class
+
+    spec = family_spec(family)
+    assert spec.carl is not None
+    carl = carl_class(spec.carl.carl_class).get_context_features()
+    for name, param in spec.parameters.items():
         declared = carl[name]
-        assert spec.default == pytest.approx(declared.default_value), name
-        assert spec.low == declared.lower and spec.high == declared.upper, name
+        assert param.default == pytest.approx(declared.default_value), name
+        assert param.low == declared.lower and param.high == declared.upper, name

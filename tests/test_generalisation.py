@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ctxtree.envs.contexts import sample_contexts
-from ctxtree.envs.parameters import FAMILY_PARAMETERS
 from ctxtree.experiments.generalisation import shifted_contexts
+from ctxtree.families import family_spec
 from ctxtree.job import load_job
 
 from conftest import JOBS
@@ -40,7 +40,7 @@ def test_interpolation_is_inside_and_extrapolation_outside_each_groups_range():
             out <= high + 0.25 * width + 1e-3
         ).all()
     # simulator parameters follow the features and stay physical (g here is effective)
-    g = FAMILY_PARAMETERS["pendulum"]["g"]
+    g = family_spec("pendulum").parameters["g"]
     assert np.allclose(outside.params["g"], outside.observed[:, 0], rtol=1e-5)
     assert not any(g.violates(float(v)) for v in outside.params["g"])
 

@@ -12,6 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "service" / "ctxtree"
 # Lowest first. A module may import modules of its own layer or below, never above.
 LAYERS: dict[str, int] = {
     "config": 0,
+    "families": 0,
     "console": 0,
     "faults": 0,
     "interrupts": 0,

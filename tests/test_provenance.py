@@ -3,11 +3,13 @@ resume whose resolved settings changed is refused naming the first difference.""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
-from ctxtree.config import defaults
 from ctxtree.config.base import ConfigError
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.families import FAMILIES
 from ctxtree.job import load_job
 from ctxtree.provenance import first_difference, settings_hash
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, RunDir
@@ -52,8 +54,9 @@ def test_a_changed_default_refuses_the_resume_naming_it(tmp_path, monkeypatch):
     _start(run, job)
     assert _start(run, job)  # unchanged: resumes
     before = RunDir(run).read_json(JOB_FILE)
-    changed = {**defaults.DEFAULTS, ("toy", "*"): {**defaults.DEFAULTS[("toy", "*")], "gamma": 0.5}}
-    monkeypatch.setattr(defaults, "DEFAULTS", changed)
+    toy = FAMILIES["toy"]
+    changed = {**toy.training_defaults, "*": {**toy.training_defaults["*"], "gamma": 0.5}}
+    monkeypatch.setitem(FAMILIES, "toy", replace(toy, training_defaults=changed))
     with pytest.raises(ConfigError) as err:
         _start(run, job)
     message = str(err.value)

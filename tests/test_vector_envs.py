@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env, make_vector_env
-from ctxtree.envs.classic_vector import VECTOR_FAMILIES
 from ctxtree.envs.contexts import sample_contexts
+from ctxtree.envs.registry import vector_env_class
+from ctxtree.envs.vector import ContextualVectorEnv
 from ctxtree.job import load_job
 
 from conftest import JOBS
@@ -34,7 +35,7 @@ def _pair(job_name: str, num_envs: int):
 @pytest.mark.parametrize(("job_name", "steps"), CASES)
 def test_vector_env_steps_like_the_carl_envs(job_name, steps):
     single, vector = _pair(job_name, num_envs=6)
-    assert type(vector) in VECTOR_FAMILIES.values()
+    assert isinstance(vector, ContextualVectorEnv)
     assert vector.single_observation_space == single.single_observation_space
     assert vector.single_action_space == single.single_action_space
     vector.action_space.seed(7)
@@ -84,7 +85,9 @@ def test_same_step_autoreset_steps_like_gymnasiums_same_step_mode(job_name, step
     single = gym.vector.SyncVectorEnv(
         [lambda: make_env(cfg) for _ in range(4)], autoreset_mode=mode
     )
-    vector = VECTOR_FAMILIES[job.env.family](
+    vector_cls = vector_env_class(job.env.family)
+    assert vector_cls is not None
+    vector = vector_cls(
         contexts=contexts,
         num_envs=4,
         max_episode_steps=job.env.max_episode_steps,

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ctxtree.config import JobConfig
+from ctxtree.families import family_spec
 
 PACKAGES = (
     "ctxtree",
@@ -48,7 +49,7 @@ def algorithms_of(job: JobConfig) -> list[str]:
 
 def resolved_settings(job: JobConfig) -> dict[str, Any]:
     """The settings every policy of ``job`` trains with, defaults filled in (JSON-ready)."""
-    from ctxtree.config.defaults import OBS_SCALE, resolve_hyperparameters
+    from ctxtree.config.defaults import resolve_hyperparameters
 
     family = job.env.family
     hyper = {
@@ -63,7 +64,7 @@ def resolved_settings(job: JobConfig) -> dict[str, Any]:
         "env": {
             "family": family,
             "max_episode_steps": job.env.max_episode_steps,
-            "obs_scale": OBS_SCALE.get(family),
+            "obs_scale": family_spec(family).obs_scale_list(),
         },
     }
 

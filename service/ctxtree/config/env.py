@@ -2,18 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ctxtree.config.base import StrictSection
+from ctxtree.families import FAMILIES
 
 
 class EnvConfig(StrictSection):
     """Which contextual environment family the job trains on."""
 
-    family: Literal["pendulum", "cartpole", "acrobot", "asset_allocation", "toy"]
-    """Env family: CARL Pendulum/CartPole/Acrobot, OR-Gym asset allocation, or the paper's
-    Figure 2 toy env."""
+    family: str
+    """Env family (one module each in ``ctxtree.families``): ``pendulum``, ``cartpole`` and
+    ``acrobot`` (CARL), ``mountain_car_continuous`` (CARL, the worked example of adding a
+    family), ``asset_allocation`` (OR-Gym) or ``toy`` (the paper's Figure 2 env)."""
     max_episode_steps: int | None = Field(default=None, ge=1, le=100_000)
-    """Episode length cap; None keeps the base env's own (200 Pendulum, 500 CartPole/Acrobot)."""
+    """Episode length cap; None keeps the family's own (200 Pendulum, 500 CartPole/Acrobot,
+    999 Mountain Car, 10 asset allocation and toy)."""
+
+    @field_validator("family")
+    @classmethod
+    def _known_family(cls, family: str) -> str:
+        if family not in FAMILIES:
+            raise ValueError(f"unknown env family; known: {', '.join(FAMILIES)}")
+        return family

@@ -20,7 +20,7 @@ import numpy as np
 
 from ctxtree.envs.base import ContextualEnv
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.envs.parameters import ASSET_ALLOCATION
+from ctxtree.families.asset_allocation import SPEC
 
 # OR-Gym imports the old ``gym`` package, which prints an "unmaintained" banner on import;
 # ctxtree only uses OR-Gym's simulator (wrapped on gymnasium below), so the banner is noise.
@@ -62,7 +62,7 @@ class AssetAllocationContextEnv(ContextualEnv):
 
     def _apply(self, params: dict[str, float]) -> None:
         sim = self.sim
-        value = {name: params.get(name, spec.default) for name, spec in ASSET_ALLOCATION.items()}
+        value = {name: params.get(name, spec.default) for name, spec in SPEC.parameters.items()}
         sim.initial_cash = value["initial_cash"]
         sim.buy_cost = np.array([value[f"buy_{i}"] for i in (1, 2, 3)])
         sim.sell_cost = np.array([value[f"sell_{i}"] for i in (1, 2, 3)])

@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, ContextsConfig, JobConfig, RangeSpec
-from ctxtree.envs.parameters import FAMILY_PARAMETERS, MISNAMED
+from ctxtree.families import family_spec
 
 SCHEMA_VERSION = "1"
 FEATURE_PREFIX = "feature_"
@@ -209,9 +209,10 @@ def _check_cover(ranges: list[tuple[int, int]], n: int, path: str) -> None:
 def _claim(job: JobConfig, seen: dict[str, str], param: str, path: str) -> None:
     """Record that ``path`` sets simulator parameter ``param``; refuse unknown or repeated ones."""
     family = job.env.family
-    allowed = FAMILY_PARAMETERS[family]
-    if (family, param) in MISNAMED:
-        raise ConfigError(path, param, MISNAMED[(family, param)])
+    spec = family_spec(family)
+    allowed = spec.parameters
+    if param in spec.misnamed:
+        raise ConfigError(path, param, spec.misnamed[param])
     if param not in allowed:
         known = ", ".join(sorted(allowed))
         raise ConfigError(path, param, f"unknown {family} parameter; known: {known}")
@@ -271,7 +272,7 @@ def _check_draws(cfg: ContextsConfig) -> np.ndarray:
 def _check_values(job: JobConfig) -> None:
     """Every simulator value each context would set lies inside its physical bounds."""
     cfg = job.contexts
-    allowed = FAMILY_PARAMETERS[job.env.family]
+    allowed = family_spec(job.env.family).parameters
     values = _check_draws(cfg)
     params = simulator_params(cfg, values)
     origin = {f.target: f"contexts.features[{i}]" for i, f in enumerate(cfg.features) if f.target}

@@ -1,40 +1,40 @@
-"""Env families by name, the env-config payload, and registration with Ray Tune.
+"""A family's envs built from its spec, the env-config payload, and registration with Ray Tune.
 
-Families are imported lazily so that importing ctxtree does not import CARL or OR-Gym. RLlib's
-env runners call the registered creator with ``num_envs`` added to the env config
-(``gym_env_vectorize_mode="vector_entry_point"``): Pendulum, CartPole and Acrobot then get
-their numpy vector env (:mod:`ctxtree.envs.classic_vector`), the other families a
-``SyncVectorEnv`` of single envs.
+The env classes a :class:`~ctxtree.families.FamilySpec` names are imported when an env is
+built, so that importing ctxtree does not import CARL or OR-Gym. RLlib's env runners call the
+registered creator with ``num_envs`` added to the env config
+(``gym_env_vectorize_mode="vector_entry_point"``): a family with a numpy vector env (Pendulum,
+CartPole, Acrobot) then gets it, the others a ``SyncVectorEnv`` of single envs.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
 from ctxtree.envs.base import ContextualEnv
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.families import family_spec
+
+if TYPE_CHECKING:
+    from ctxtree.envs.vector import ContextualVectorEnv
 
 ENV_NAME = "ctxtree-contextual"
 
-FAMILIES: dict[str, str] = {
-    "pendulum": "ctxtree.envs.pendulum:PendulumContextEnv",
-    "cartpole": "ctxtree.envs.cartpole:CartPoleContextEnv",
-    "acrobot": "ctxtree.envs.acrobot:AcrobotContextEnv",
-    "asset_allocation": "ctxtree.envs.asset_allocation:AssetAllocationContextEnv",
-    "toy": "ctxtree.envs.toy:ToyContextEnv",
-}
+
+def _load(reference: str) -> Any:
+    """The object a ``"module:attribute"`` reference names."""
+    module, attribute = reference.split(":")
+    return getattr(importlib.import_module(module), attribute)
 
 
-def family_class(family: str) -> type[ContextualEnv]:
-    """The env class of a family name."""
-    if family not in FAMILIES:
-        raise KeyError(f"unknown env family {family!r}; known: {', '.join(FAMILIES)}")
-    module, cls = FAMILIES[family].split(":")
-    return getattr(importlib.import_module(module), cls)
+def vector_env_class(family: str) -> type[ContextualVectorEnv] | None:
+    """The family's numpy vector env class, or None when it trains on single envs."""
+    spec = family_spec(family)
+    return None if spec.vector_env is None else _load(spec.vector_env)
 
 
 def env_config(
@@ -55,16 +55,21 @@ def _contexts(config: Mapping[str, Any]) -> ContextSet:
 
 def make_env(config: Mapping[str, Any]) -> ContextualEnv:
     """Build a contextual env from an :func:`env_config` dict (or RLlib's EnvContext of it)."""
-    cls = family_class(config["family"])
-    return cls(contexts=_contexts(config), max_episode_steps=config.get("max_episode_steps"))
+    spec = family_spec(config["family"])
+    contexts, steps = _contexts(config), config.get("max_episode_steps")
+    if spec.env is None:  # a CARL family the generic adapter serves
+        from ctxtree.envs.carl_family import CarlContextualEnv
+
+        assert spec.carl is not None  # FamilySpec names one or the other
+        return CarlContextualEnv(source=spec.carl, contexts=contexts, max_episode_steps=steps)
+    env_class: type[ContextualEnv] = _load(spec.env)
+    return env_class(contexts=contexts, max_episode_steps=steps)
 
 
 def make_vector_env(config: Mapping[str, Any]) -> gym.vector.VectorEnv:
     """``config["num_envs"]`` copies of the env, batched (numpy where the family has it)."""
-    from ctxtree.envs.classic_vector import VECTOR_FAMILIES
-
     num_envs = int(config["num_envs"])
-    vector_cls = VECTOR_FAMILIES.get(config["family"])
+    vector_cls = vector_env_class(config["family"])
     if vector_cls is not None:
         return vector_cls(
             contexts=_contexts(config),

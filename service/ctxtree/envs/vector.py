@@ -28,14 +28,14 @@ from gymnasium.vector.utils import batch_space
 
 from ctxtree.envs.base import CONTEXT, OBS
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.envs.parameters import FAMILY_PARAMETERS
+from ctxtree.families import family_spec
 
 
 class ContextualVectorEnv(VectorEnv, abc.ABC):
     """``num_envs`` copies of one family's cMDP over a :class:`ContextSet`, batched."""
 
     family: ClassVar[str]
-    default_max_episode_steps: ClassVar[int]
+    """The family's name (its spec gives parameter defaults and the episode cap)."""
 
     def __init__(
         self,
@@ -51,7 +51,7 @@ class ContextualVectorEnv(VectorEnv, abc.ABC):
             raise ValueError(f"autoreset_mode {autoreset_mode}: next-step or same-step only")
         self.contexts = contexts
         self.num_envs = num_envs
-        self.max_episode_steps = max_episode_steps or self.default_max_episode_steps
+        self.max_episode_steps = max_episode_steps or family_spec(self.family).episode_steps
         self.metadata = {"autoreset_mode": autoreset_mode}
         self.single_action_space = self._single_action_space()
         self.single_observation_space = gym.spaces.Dict(
@@ -101,7 +101,8 @@ class ContextualVectorEnv(VectorEnv, abc.ABC):
         """Simulator parameter ``name`` of each sub-env's context (its default when unset)."""
         values = self.contexts.params.get(name)
         if values is None:
-            return np.full(self.num_envs, FAMILY_PARAMETERS[self.family][name].default, dtype)
+            default = family_spec(self.family).parameters[name].default
+            return np.full(self.num_envs, default, dtype)
         return np.asarray(values, dtype=np.float64)[self.rows].astype(dtype)
 
     def _on_contexts_changed(self) -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet, simulator_params
-from ctxtree.envs.parameters import FAMILY_PARAMETERS
+from ctxtree.families import family_spec
 
 Shift = Literal["interpolation", "extrapolation"]
 SHIFTS: tuple[Shift, ...] = ("interpolation", "extrapolation")
@@ -90,7 +90,7 @@ def _draw(
 
 def _unphysical(job: JobConfig, values: np.ndarray) -> np.ndarray:
     """Rows whose simulator parameters leave the family's physical bounds."""
-    allowed = FAMILY_PARAMETERS[job.env.family]
+    allowed = family_spec(job.env.family).parameters
     bad = np.zeros(len(values), dtype=bool)
     for name, column in simulator_params(job.contexts, values).items():
         spec = allowed[name]

@@ -37,7 +37,7 @@ class A2CConfig(PPOConfig):
 
     def __init__(self, algo_class: type | None = None) -> None:
         """What makes it A2C; hyperparameters come from ctxtree's defaults table
-        (:data:`ctxtree.training.algorithm.DEFAULTS`) like every other algorithm's."""
+        (:mod:`ctxtree.config.defaults`) like every other algorithm's."""
         super().__init__(algo_class=algo_class or A2C)
         self.num_epochs = 1
         self.minibatch_size = None

@@ -32,11 +32,12 @@ from ray.rllib.utils.metrics import (
 )
 
 from ctxtree.config import ConfigError, JobConfig
-from ctxtree.config.defaults import OBS_SCALE, ResolvedHyperparameters, resolve_hyperparameters
+from ctxtree.config.defaults import ResolvedHyperparameters, resolve_hyperparameters
 from ctxtree.config.training import Algorithm as AlgorithmName
 from ctxtree.config.training import Architecture, TrainingConfig
 from ctxtree.envs import env_config, register_envs
 from ctxtree.envs.contexts import ContextSet
+from ctxtree.families import family_spec
 from ctxtree.models.a2c import A2CConfig
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
@@ -75,7 +76,7 @@ def module_spec(
             "action_std": training.model.action_std,
             "context_mean": observed.mean(axis=0).tolist(),
             "context_std": observed.std(axis=0).tolist(),
-            "obs_scale": OBS_SCALE.get(family),
+            "obs_scale": family_spec(family).obs_scale_list(),
         },
     )
 

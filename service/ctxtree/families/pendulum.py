@@ -1,0 +1,51 @@
+"""Pendulum (CARL's CARLPendulum over gymnasium's Pendulum-v1). Gravity is ``g``.
+
+CARLPendulum's feature named ``gravity`` is NOT gravity: gymnasium's Pendulum never reads an
+attribute of that name (CARL's default of 8.0 is the max speed), so it is refused with a
+pointer to ``g``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ctxtree.families.spec import CarlSource, FamilySpec, ParamSpec
+
+INF = math.inf
+
+SPEC = FamilySpec(
+    name="pendulum",
+    summary="CARL Pendulum: swing up and balance; gravity g, mass m, length l, time step dt",
+    # carl-bench 1.1.1's bounds and defaults (tests/test_envs.py checks them against CARL).
+    parameters={
+        "g": ParamSpec(10.0, 0.0, INF),
+        "m": ParamSpec(1.0, 1e-6, INF),
+        "l": ParamSpec(1.0, 1e-6, INF),
+        "dt": ParamSpec(0.05, 0.0, INF),
+        "initial_angle_max": ParamSpec(3.1415926535898, 0.0, INF),
+        "initial_velocity_max": ParamSpec(1.0, 0.0, INF),
+    },
+    misnamed={"gravity": "CARLPendulum's 'gravity' is not gravity; use 'g'"},
+    episode_steps=200,
+    carl=CarlSource("CARLPendulum", "Pendulum-v1"),
+    vector_env="ctxtree.envs.pendulum:PendulumVectorEnv",
+    training_defaults={
+        # 200k steps: 16 copies with 128-row minibatches 3256 steps/s, -1007, against 4 copies
+        # and 64 rows 1200 steps/s, -1040.
+        "*": {"gamma": 0.95, "lambda_": 0.1, "minibatch_size": 128, "num_epochs": 6},
+        # PPO, 200k steps, seeds 0-2 of the job's own contexts (never the peer bench's 10-14;
+        # bench/results/defaults_sweep_pendulum_ppo*.json): rl-zoo's gamma 0.9 and lambda 0.95
+        # with lr 1e-3 and 10 epochs of 256-row minibatches reached -972 (mean of 3) at about
+        # the old speed, where gamma 0.95 / lambda 0.1 / 6 epochs of 128 rows reached -1079,
+        # gamma 0.9 / lambda 0.95 alone -1014, and 128-row minibatches -968 at 0.65x the speed.
+        "ppo": {
+            "gamma": 0.9,
+            "lambda_": 0.95,
+            "lr": 1e-3,
+            "num_epochs": 10,
+            "minibatch_size": 256,
+        },
+        # A2C got worse with more copies and larger batches (-1683 to -1755 vs -1502).
+        "a2c": {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
+    },
+)
