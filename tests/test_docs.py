@@ -1,5 +1,6 @@
 """The README stays short and true: every docs page linked, its job example valid, and each
-number it quotes from docs/results/ or bench/results/ equal to its source."""
+number it quotes from docs/results/ or bench/results/ equal to its source; the docs pages
+quote no interval that docs/results/ does not hold."""
 
 from __future__ import annotations
 
@@ -82,6 +83,20 @@ def test_every_number_the_readme_quotes_from_results_matches_its_source():
                 assert _matches(q, numbers), f"{q} is not in {sources}"
         checked += len(quoted)
     assert checked >= 6
+
+
+ANY_INTERVAL = re.compile(r"-?[\d,.]+ \[-?[\d,.]+, -?[\d,.]+\]")
+
+
+def test_docs_pages_quote_no_interval_the_results_do_not_hold():
+    """An interval in a docs page is one of docs/results/' generated ones, never typed in."""
+    results = " ".join(
+        " ".join(p.read_text().split()) for p in (ROOT / "docs" / "results").rglob("*.md")
+    )
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        text = " ".join(page.read_text().split())
+        for quoted in ANY_INTERVAL.findall(text):
+            assert quoted in results, f"docs/{page.name} quotes {quoted!r}, not in docs/results/"
 
 
 def test_the_readme_job_example_is_a_valid_job():
