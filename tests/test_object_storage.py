@@ -187,6 +187,8 @@ def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
         _, more = again.communicate(timeout=900)
         assert again.returncode == 0, more[-3000:]
         err += more
+    tune_noise = [line for line in err.splitlines() if "ERROR" in line or "Traceback" in line]
+    assert not tune_noise, tune_noise[:3]  # Tune's own lines about it are kept off the console
     proxy.cut()
     nodes = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
     assert list(nodes.index) == ["0", "0.0", "0.1"] and (nodes.status == "done").all()
@@ -206,6 +208,8 @@ def test_a_store_that_stays_away_stops_the_run_in_one_line_and_the_rerun_finishe
     assert len(ours) == 1 and "storage unavailable" in ours[0], ours
     assert f"resume with: ctxtree run {job} --run-dir {uri}" in ours[0]
     assert "Traceback" not in err.split(ours[0])[1]  # nothing after the line
+    tune_noise = [line for line in err.splitlines() if "ERROR" in line or "Traceback" in line]
+    assert not tune_noise, tune_noise[:3]  # Tune's own lines about it are kept off the console
     stored = run.read_table("nodes.parquet").to_pandas().set_index("node_id")
     assert "failed" not in set(stored.status)  # the store's fault, not the nodes'
     proxy.restore()

@@ -36,6 +36,8 @@ def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_d
     assert first.returncode == 2, err[-3000:]
     ours = [line for line in err.splitlines() if line.startswith("ctxtree:")]
     assert len(ours) == 1 and "storage full" in ours[0]
+    tune_noise = [line for line in err.splitlines() if "ERROR" in line or "Traceback" in line]
+    assert not tune_noise, tune_noise[:3]  # Tune's own lines about it are kept off the console
     assert f"resume with: ctxtree run {job} --run-dir {run_dir}" in ours[0]
     for path in run_dir.glob("*.parquet"):
         pq.read_table(path)  # every stored file reads

@@ -33,6 +33,7 @@ from ctxtree.tree.live_view import LiveView
 from ctxtree.tree.progress import log
 from ctxtree.tree.store import TreeStore
 from ctxtree.tree.trial import StoredPlans, trial_trainable
+from ctxtree.tree.tune_logs import storage_noise_muted
 from ctxtree.tree.tuners import KEEP_CHECKPOINTS, trial_callbacks
 
 EXPERIMENT = "tree"
@@ -116,7 +117,7 @@ class TuneExecutor:
             plans=StoredPlans(job=self.job, run_dir=self.store.run.location),
         )
         shown = console.live(view.lines) if view else contextlib.nullcontext()
-        with tune_running(), shown:
+        with tune_running(), storage_noise_muted(), shown:
             tune.run(
                 trainable,
                 name=EXPERIMENT,

@@ -21,6 +21,7 @@ from ctxtree.tree.progress import TrialProgress, log
 from ctxtree.tree.store import TreeState, TreeStore
 from ctxtree.tree.tracking import tracker_callbacks
 from ctxtree.tree.trial import FixedPlans, TrialPlan, read_curve, trial_trainable
+from ctxtree.tree.tune_logs import storage_noise_muted
 
 POLICIES_EXPERIMENT = "baselines"
 """The experiment of a fixed set of policies (the baselines), under ``<run_dir>/tune``."""
@@ -159,7 +160,7 @@ def train_policies(
         + ", ".join(f"{n.node_id} ({n.n_contexts} contexts)" for n in nodes)
     )
     tuner = policies_tuner(job=job, store=store, contexts=contexts, nodes=nodes, plans=plans)
-    with tune_running():
+    with tune_running(), storage_noise_muted():
         results = tuner.fit()
     by_node = {(results[i].config or {}).get("node_id"): results[i] for i in range(len(results))}
     for node in nodes:
