@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+import torch
 
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import sample_contexts
@@ -74,3 +77,60 @@ class _Stalled:
 def test_an_iteration_that_samples_nothing_fails_loudly():
     with pytest.raises(NoSamplesError, match="sampled or trained nothing"):
         train_policy(_Stalled(), env_steps=1000)
+
+
+COLD_TRIAL = """
+import sys
+import ray
+import torch
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+from ctxtree.training.algorithm import build_algorithm_config, train_policy
+
+ray.init(num_cpus=1, include_dashboard=False)
+job = load_job(sys.argv[1])
+for algorithm in ("ppo", "a2c"):
+    contexts = sample_contexts(job.contexts)
+    algo = build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm).build_algo()
+    train_policy(algo, env_steps=1000)
+    algo.save_to_path(sys.argv[2] + "/" + algorithm)
+    algo.restore_from_path(sys.argv[2] + "/" + algorithm)
+    algo.stop()
+assert torch.are_deterministic_algorithms_enabled()  # RLlib's seeding, without inductor
+loaded = [m for m in ("torch._dynamo", "torch._inductor") if m in sys.modules]
+assert not loaded, loaded
+"""
+
+
+def test_training_a_policy_keeps_torchs_compiler_unloaded(tmp_path):
+    """Build, train, checkpoint and restore PPO and A2C in a fresh process: torch._dynamo and
+    torch._inductor (about 1.2 s of imports per trial process) are never imported."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+    subprocess.run(
+        [sys.executable, "-c", COLD_TRIAL, str(JOBS / "demo-toy.yaml"), str(tmp_path)],
+        check=True,
+        env=env,
+        timeout=600,
+    )
+
+
+def test_eager_adam_steps_like_torchs_adam():
+    from ctxtree.models.eager_torch import EagerAdam
+
+    torch.manual_seed(0)
+    a = torch.nn.Linear(4, 3)
+    b = torch.nn.Linear(4, 3)
+    b.load_state_dict(a.state_dict())
+    opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, foreach=True)
+    opt_b = EagerAdam(b.parameters(), lr=1e-2, foreach=True)
+    for step in range(5):
+        x = torch.randn(8, 4, generator=torch.Generator().manual_seed(step))
+        for model, opt in ((a, opt_a), (b, opt_b)):
+            opt.zero_grad()
+            model(x).pow(2).sum().backward()
+            opt.step()
+    for p, q in zip(a.parameters(), b.parameters(), strict=True):
+        torch.testing.assert_close(p, q, rtol=0, atol=0)

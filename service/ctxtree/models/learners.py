@@ -42,6 +42,7 @@ from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
 from ray.rllib.utils.torch_utils import explained_variance
 
+from ctxtree.models.eager_torch import EagerAdam
 from ctxtree.models.minibatches import IndexedMinibatches
 
 logger = logging.getLogger(__name__)
@@ -58,7 +59,7 @@ class ForeachAdamMixin:
         params = learner.get_parameters(learner.module[module_id])
         learner.register_optimizer(
             module_id=module_id,
-            optimizer=torch.optim.Adam(params, foreach=True),
+            optimizer=EagerAdam(params, foreach=True),
             params=params,
             lr_or_lr_schedule=config.lr if config is not None else learner.config.lr,
         )

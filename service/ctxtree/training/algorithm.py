@@ -39,6 +39,7 @@ from ctxtree.envs import env_config, register_envs
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.families import family_spec
 from ctxtree.models.a2c import A2CConfig
+from ctxtree.models.eager_torch import keep_compiler_unloaded
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
 from ctxtree.models.learners import PPOLearner
@@ -96,6 +97,7 @@ def build_algorithm_config(
         algorithm: overrides ``training.algorithm`` (to compare algorithms from one job).
         seed: overrides ``training.seed``.
     """
+    keep_compiler_unloaded()  # ~1.2 s less per fresh trial process (models/eager_torch.py)
     training = job.training
     if algorithm is not None:
         training = training.model_copy(update={"algorithm": algorithm})
