@@ -99,6 +99,19 @@ def test_docs_pages_quote_no_interval_the_results_do_not_hold():
             assert quoted in results, f"docs/{page.name} quotes {quoted!r}, not in docs/results/"
 
 
+def test_the_jobs_reference_is_generated_from_the_schema():
+    """docs/jobs.md is what scripts/jobs_reference.py makes of the schema's docstrings now."""
+    import subprocess
+    import sys
+
+    script = ROOT / "scripts" / "jobs_reference.py"
+    done = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    text = (ROOT / "docs" / "jobs.md").read_text()
+    for field in ("`judge_against`", "`max_episode_steps`", "`accept_no_effect`", "`seeds`"):
+        assert field in text
+
+
 def test_the_readme_job_example_is_a_valid_job():
     block = README.read_text().split("```yaml\n", 1)[1].split("```", 1)[0]
     job = parse_job(yaml.safe_load(block))

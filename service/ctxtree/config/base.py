@@ -49,7 +49,12 @@ class StrictSection(BaseModel):
     unknown keys and NaN/inf refused."""
 
     model_config = ConfigDict(
-        extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True, strict=True
+        extra="forbid",
+        frozen=True,
+        allow_inf_nan=False,
+        populate_by_name=True,
+        strict=True,
+        use_attribute_docstrings=True,  # field docstrings are the descriptions (docs/jobs.md)
     )
 
 
