@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ctxtree.config import JobConfig, RangeSpec
+from ctxtree.families import family_spec
 from ctxtree.provenance import resolved_lines, resolved_settings, settings_hash
 
 
@@ -28,7 +29,8 @@ def job_summary(job: JobConfig) -> str:
     lines = [
         f"job        {job.name}  (config hash {settings_hash(job)}, resolved settings included)",
         f"env        {job.env.family}"
-        + (f", max {job.env.max_episode_steps} steps" if job.env.max_episode_steps else ""),
+        + f", max {job.env.max_episode_steps or family_spec(job.env.family).episode_steps} steps"
+        + f" ({family_spec(job.env.family).summary})",
         f"contexts   N = {c.n}, seed {c.seed}, {len(c.features)} observed features",
     ]
     for f in c.features:
