@@ -25,7 +25,8 @@ if TYPE_CHECKING:
 
 
 class CartPoleContextEnv(CarlContextualEnv):
-    """CARLCartPole that recomputes CartPole's derived quantities after each context update."""
+    """CARLCartPole that recomputes CartPole's derived quantities after each reset (where CARL
+    applies the episode's context)."""
 
     def __init__(self, *, contexts: ContextSet, max_episode_steps: int | None = None) -> None:
         assert SPEC.carl is not None

@@ -1,5 +1,6 @@
 """The env families ctxtree trains on: one module per family, each holding its
-:class:`FamilySpec`, and the registry below (adding a family: its module and one line here).
+:class:`FamilySpec`, and the registry below (adding a family: its module, imported and
+listed in ``FAMILIES`` here).
 
 See ``docs/contributing.md``, "Adding an env family".
 """
