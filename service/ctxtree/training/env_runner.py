@@ -5,8 +5,9 @@ and updates one episode object per sub-env at every vector step; on ctxtree's sm
 and numpy envs that bookkeeping, not the env or the forward pass, was most of the sampling
 time. :class:`BulkEnvRunner` keeps RLlib's env runner (weights sync, metrics, evaluation,
 checkpoints) and replaces only the timestep-sampling loop: per vector step one batched
-forward pass, one action draw from the module's own distribution class (exactly what
-RLlib's ``GetActions`` connector does, so the same seed draws the same actions), the
+forward pass, one action draw from the module's own distribution (the draws RLlib's
+``GetActions`` connector makes, so the same seed draws the same actions:
+:mod:`ctxtree.training.action_draws`), the
 Box-action unsquashing of ``NormalizeAndClipActions``, and one ``env.step``; the steps land
 in preallocated arrays and become ``SingleAgentEpisode`` chunks once per ``sample()``.
 
@@ -32,6 +33,8 @@ from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 from ray.rllib.env.utils.infinite_lookback_buffer import InfiniteLookbackBuffer
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import WEIGHTS_SEQ_NO
+
+from ctxtree.training.action_draws import draw
 
 
 @dataclass
@@ -125,22 +128,12 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         module = cast(RLModule, self.module)
         batch = {Columns.OBS: {k: torch.from_numpy(np.asarray(v)) for k, v in obs.items()}}
         if explore:
-            out = module.forward_exploration(batch, t=t)
-            dist_cls = module.get_exploration_action_dist_cls()
-        else:
-            out = module.forward_inference(batch)
-            dist_cls = module.get_inference_action_dist_cls()
-        inputs = cast(torch.Tensor, out[Columns.ACTION_DIST_INPUTS])
-        dist = dist_cls.from_logits(inputs)
-        if not explore:
-            dist = dist.to_deterministic()
-        actions = cast(torch.Tensor, dist.sample())
-        logp = (
-            cast(torch.Tensor, dist.logp(actions)).numpy()
-            if explore
-            else np.zeros(len(inputs), np.float32)
-        )
-        return actions.numpy(), logp, inputs.numpy()
+            inputs = module.forward_exploration(batch, t=t)[Columns.ACTION_DIST_INPUTS]
+            actions, logp = draw(module.get_exploration_action_dist_cls(), inputs)
+            return actions.numpy(), logp.numpy(), inputs.numpy()
+        inputs = module.forward_inference(batch)[Columns.ACTION_DIST_INPUTS]
+        dist = module.get_inference_action_dist_cls().from_logits(inputs).to_deterministic()
+        return dist.sample().numpy(), np.zeros(len(inputs), np.float32), inputs.numpy()
 
     def _for_env(self, actions: np.ndarray) -> np.ndarray:
         """RLlib's ``NormalizeAndClipActions`` (unsquash from [-1, 1]) for Box actions."""
