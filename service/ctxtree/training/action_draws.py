@@ -17,6 +17,7 @@ import math
 from typing import NamedTuple, cast
 
 import torch
+from ray.rllib.core.distribution.distribution import Distribution
 from ray.rllib.core.distribution.torch.torch_distribution import (
     TorchCategorical,
     TorchDiagGaussian,
@@ -32,7 +33,7 @@ class Draw(NamedTuple):
     logp: torch.Tensor
 
 
-def draw(dist_cls: type, inputs: torch.Tensor) -> Draw:
+def draw(dist_cls: type[Distribution], inputs: torch.Tensor) -> Draw:
     """One exploring draw per row of ``inputs`` (the module's ``ACTION_DIST_INPUTS``)."""
     if dist_cls is TorchCategorical:
         return _categorical(inputs)

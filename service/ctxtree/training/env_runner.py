@@ -133,7 +133,8 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             return actions.numpy(), logp.numpy(), inputs.numpy()
         inputs = module.forward_inference(batch)[Columns.ACTION_DIST_INPUTS]
         dist = module.get_inference_action_dist_cls().from_logits(inputs).to_deterministic()
-        return dist.sample().numpy(), np.zeros(len(inputs), np.float32), inputs.numpy()
+        actions = cast(torch.Tensor, dist.sample())
+        return actions.numpy(), np.zeros(len(inputs), np.float32), inputs.numpy()
 
     def _for_env(self, actions: np.ndarray) -> np.ndarray:
         """RLlib's ``NormalizeAndClipActions`` (unsquash from [-1, 1]) for Box actions."""
