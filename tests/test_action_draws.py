@@ -11,7 +11,7 @@ from ray.rllib.core.distribution.torch.torch_distribution import (
     TorchMultiCategorical,
 )
 
-from ctxtree.training.action_draws import draw
+from ctxtree.training.action_draws import log_probs, sample_actions
 
 
 def rllib_draw(dist_cls: type[TorchDistribution], inputs: torch.Tensor, **kwargs):
@@ -20,29 +20,41 @@ def rllib_draw(dist_cls: type[TorchDistribution], inputs: torch.Tensor, **kwargs
     return actions, dist.logp(actions)
 
 
-@pytest.mark.parametrize(
-    ("dist_cls", "width"), [(TorchCategorical, 3), (TorchCategorical, 2), (TorchDiagGaussian, 2)]
-)
+CASES = [
+    (TorchCategorical, 3),
+    (TorchCategorical, 2),
+    (TorchDiagGaussian, 2),
+    (TorchDiagGaussian, 6),
+]
+
+
+@pytest.mark.parametrize(("dist_cls", "width"), CASES)
 @pytest.mark.parametrize("rows", [1, 4, 16])
-def test_same_seed_same_actions_and_logp_as_rllib(dist_cls, width, rows):
-    inputs = torch.randn(rows, width, generator=torch.Generator().manual_seed(rows)) * 3
-    for seed in range(5):
-        torch.manual_seed(seed)
-        expected_actions, expected_logp = rllib_draw(dist_cls, inputs)
-        expected_next = torch.rand(3)  # where RLlib's draw leaves the generator
-        torch.manual_seed(seed)
-        actions, logp = draw(dist_cls, inputs)
-        assert actions.dtype == expected_actions.dtype
-        assert torch.equal(actions, expected_actions)
-        assert torch.equal(logp, expected_logp)  # bit for bit, not approximately
-        assert torch.equal(torch.rand(3), expected_next)
+def test_a_chunk_of_steps_draws_what_rllib_draws_step_by_step(dist_cls, width, rows):
+    """Per step the same actions and generator state; the chunk's log-probs bit for bit."""
+    steps = 7
+    inputs = torch.randn(steps, rows, width, generator=torch.Generator().manual_seed(rows)) * 3
+    torch.manual_seed(0)
+    expected = [rllib_draw(dist_cls, x) for x in inputs]
+    expected_next = torch.rand(3)  # where RLlib's draws leave the generator
+    torch.manual_seed(0)
+    actions = torch.stack([sample_actions(dist_cls, x) for x in inputs])
+    assert torch.equal(torch.rand(3), expected_next)
+    assert actions.dtype == expected[0][0].dtype
+    assert torch.equal(actions, torch.stack([a for a, _ in expected]))
+    flat = log_probs(  # as the env runner stacks a chunk: (step, sub-env) -> rows
+        dist_cls,
+        inputs.reshape(steps * rows, width),
+        actions.reshape(steps * rows, *actions.shape[2:]),
+    )
+    assert torch.equal(flat.reshape(steps, rows), torch.stack([lp for _, lp in expected]))
 
 
 def test_other_distributions_use_rllibs_own_sample_and_logp():
     inputs = torch.randn(4, 5)
     kwargs = {"input_lens": [2, 3]}
     torch.manual_seed(0)
-    expected = rllib_draw(TorchMultiCategorical, inputs, **kwargs)
+    expected_actions, expected_logp = rllib_draw(TorchMultiCategorical, inputs, **kwargs)
 
     class TwoHeads(TorchMultiCategorical):
         @classmethod
@@ -50,5 +62,6 @@ def test_other_distributions_use_rllibs_own_sample_and_logp():
             return TorchMultiCategorical.from_logits(logits, **kwargs)
 
     torch.manual_seed(0)
-    actions, logp = draw(TwoHeads, inputs)
-    assert torch.equal(actions, expected[0]) and torch.equal(logp, expected[1])
+    actions = sample_actions(TwoHeads, inputs)
+    assert torch.equal(actions, expected_actions)
+    assert torch.equal(log_probs(TwoHeads, inputs, actions), expected_logp)

@@ -1,20 +1,21 @@
-"""Exploring actions and their log-probabilities, drawn as RLlib's distribution classes draw them.
+"""Exploring actions and their log-probabilities, as RLlib's distribution classes give them.
 
 Per vector step the env runner draws one action per sub-env from the module's exploration
-distribution. RLlib's ``TorchCategorical`` / ``TorchDiagGaussian`` wrap a
-``torch.distributions`` object built for every call; on ctxtree's 4-16 rows that
-construction, not the arithmetic, was most of the draw (measured: 68 -> 46 us per draw for a
-Categorical, 58 -> 36 us for a diagonal Gaussian). :func:`draw` computes the same tensors
-with the same random calls in the same order (``torch.multinomial`` on the normalised
-probabilities; ``torch.normal(loc, scale)``), so a seed draws exactly the actions and
-log-probabilities RLlib's classes would (tested); any other distribution class goes through
-RLlib's own ``sample`` and ``logp``.
+distribution. RLlib's ``TorchCategorical`` / ``TorchDiagGaussian`` build a
+``torch.distributions`` object per call, and the log-probability is a dozen more small
+kernels; on ctxtree's 4-16 rows per step those per-call costs, not the arithmetic, were most
+of the draw. Here a step makes only the random draw itself, with the same random calls in
+the same order (``torch.multinomial`` on the normalised probabilities; ``torch.normal(loc,
+scale)``), and the log-probabilities of a whole chunk of steps come in one call afterwards:
+element-wise the same arithmetic, so a seed gives exactly the actions and log-probabilities
+RLlib's classes would (tested bit for bit). Any other distribution class uses RLlib's own
+``sample`` and ``logp``.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, cast
+from typing import cast
 
 import torch
 from ray.rllib.core.distribution.distribution import Distribution
@@ -26,37 +27,35 @@ from ray.rllib.core.distribution.torch.torch_distribution import (
 LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
-class Draw(NamedTuple):
-    """Sampled actions and their log-probabilities under the distribution they came from."""
-
-    actions: torch.Tensor
-    logp: torch.Tensor
-
-
-def draw(dist_cls: type[Distribution], inputs: torch.Tensor) -> Draw:
-    """One exploring draw per row of ``inputs`` (the module's ``ACTION_DIST_INPUTS``)."""
+def sample_actions(dist_cls: type[Distribution], inputs: torch.Tensor) -> torch.Tensor:
+    """One exploring action per row of ``inputs`` (the module's ``ACTION_DIST_INPUTS``)."""
     if dist_cls is TorchCategorical:
-        return _categorical(inputs)
+        probs = torch.softmax(_normalised(inputs), dim=-1)
+        return torch.multinomial(probs, 1, True).T.reshape(inputs.shape[:-1])
     if dist_cls is TorchDiagGaussian:
-        return _diag_gaussian(inputs)
-    dist = dist_cls.from_logits(inputs)
-    actions = cast(torch.Tensor, dist.sample())
-    return Draw(actions, cast(torch.Tensor, dist.logp(actions)))
+        loc, log_std = inputs.chunk(2, dim=-1)
+        return torch.normal(loc, log_std.exp())
+    return cast(torch.Tensor, dist_cls.from_logits(inputs).sample())
 
 
-def _categorical(logits: torch.Tensor) -> Draw:
-    """``torch.distributions.Categorical(logits=...)``'s ``sample()`` and ``log_prob``."""
-    normalised = logits - logits.logsumexp(dim=-1, keepdim=True)
-    probs = torch.softmax(normalised, dim=-1)
-    actions = torch.multinomial(probs, 1, True).T.reshape(logits.shape[:-1])
-    logp = normalised.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
-    return Draw(actions, logp)
+def log_probs(
+    dist_cls: type[Distribution], inputs: torch.Tensor, actions: torch.Tensor
+) -> torch.Tensor:
+    """log pi(action | inputs) per row: what ``dist_cls.from_logits(inputs).logp`` gives.
+
+    Rows are independent, so a chunk of steps stacked along the first axis gives each step's
+    values exactly.
+    """
+    if dist_cls is TorchCategorical:
+        return _normalised(inputs).gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
+    if dist_cls is TorchDiagGaussian:  # torch.distributions.Normal.log_prob, summed
+        loc, log_std = inputs.chunk(2, dim=-1)
+        scale = log_std.exp()
+        logp = -((actions - loc) ** 2) / (2 * scale**2) - scale.log() - LOG_SQRT_2PI
+        return logp.sum(-1)
+    return cast(torch.Tensor, dist_cls.from_logits(inputs).logp(actions))
 
 
-def _diag_gaussian(inputs: torch.Tensor) -> Draw:
-    """``Normal(mean, exp(log_std))``'s ``sample()`` and ``log_prob`` summed over dimensions."""
-    loc, log_std = inputs.chunk(2, dim=-1)
-    scale = log_std.exp()
-    actions = torch.normal(loc, scale)
-    logp = -((actions - loc) ** 2) / (2 * scale**2) - scale.log() - LOG_SQRT_2PI
-    return Draw(actions, logp.sum(-1))
+def _normalised(logits: torch.Tensor) -> torch.Tensor:
+    """Log-probabilities from logits, as ``torch.distributions.Categorical`` normalises them."""
+    return logits - logits.logsumexp(dim=-1, keepdim=True)

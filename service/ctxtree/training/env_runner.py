@@ -34,7 +34,7 @@ from ray.rllib.env.utils.infinite_lookback_buffer import InfiniteLookbackBuffer
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import WEIGHTS_SEQ_NO
 
-from ctxtree.training.action_draws import draw
+from ctxtree.training.action_draws import log_probs, sample_actions
 
 
 @dataclass
@@ -45,7 +45,6 @@ class _Chunk:
     restart: list[np.ndarray] = field(default_factory=list)
     """Per step: the sub-envs this step restarted (next-step autoreset; no env step)."""
     actions: list[np.ndarray] = field(default_factory=list)
-    logp: list[np.ndarray] = field(default_factory=list)
     dist_inputs: list[np.ndarray] = field(default_factory=list)
     rewards: list[np.ndarray] = field(default_factory=list)
     terminated: list[np.ndarray] = field(default_factory=list)
@@ -90,7 +89,7 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         # mode) switches nothing (ContextualModule.train skips a switch to the current mode).
         cast(torch.nn.Module, self.module).eval()
         chunk, ts = self._bulk_steps(num_timesteps, explore)
-        episodes, done = self._episodes(chunk)
+        episodes, done = self._episodes(chunk, self._chunk_logp(chunk, explore))
         self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=ts)
         self._increase_sampled_metrics(ts, done)
         return episodes
@@ -124,17 +123,17 @@ class BulkEnvRunner(SingleAgentEnvRunner):
 
     @torch.no_grad()
     def _act(self, obs: dict[str, np.ndarray], explore: bool, t: int) -> tuple[np.ndarray, ...]:
-        """Actions, their log-probabilities and distribution inputs for one vector step."""
+        """Actions and distribution inputs for one vector step."""
         module = cast(RLModule, self.module)
         batch = {Columns.OBS: {k: torch.from_numpy(np.asarray(v)) for k, v in obs.items()}}
         if explore:
             inputs = module.forward_exploration(batch, t=t)[Columns.ACTION_DIST_INPUTS]
-            actions, logp = draw(module.get_exploration_action_dist_cls(), inputs)
-            return actions.numpy(), logp.numpy(), inputs.numpy()
+            actions = sample_actions(module.get_exploration_action_dist_cls(), inputs)
+            return actions.numpy(), inputs.numpy()
         inputs = module.forward_inference(batch)[Columns.ACTION_DIST_INPUTS]
         dist = module.get_inference_action_dist_cls().from_logits(inputs).to_deterministic()
         actions = cast(torch.Tensor, dist.sample())
-        return actions.numpy(), np.zeros(len(inputs), np.float32), inputs.numpy()
+        return actions.numpy(), inputs.numpy()
 
     def _for_env(self, actions: np.ndarray) -> np.ndarray:
         """RLlib's ``NormalizeAndClipActions`` (unsquash from [-1, 1]) for Box actions."""
@@ -157,12 +156,11 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         restarting = self._restarting
         lifetime = self.num_env_steps_sampled_lifetime
         while ts < num_timesteps:
-            actions, logp, inputs = self._act(self._bulk_obs, explore, lifetime + ts)
+            actions, inputs = self._act(self._bulk_obs, explore, lifetime + ts)
             chunk.restart.append(restarting)
             obs, rewards, terminated, truncated, _ = self._try_env_step(self._for_env(actions))
             chunk.obs.append(obs)
             chunk.actions.append(actions)
-            chunk.logp.append(logp)
             chunk.dist_inputs.append(inputs)
             chunk.rewards.append(np.asarray(rewards, dtype=np.float64))
             chunk.terminated.append(np.asarray(terminated, dtype=bool))
@@ -175,12 +173,26 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         self._restarting = restarting
         return chunk, ts
 
-    def _episodes(self, chunk: _Chunk) -> tuple[list[SingleAgentEpisode], int]:
+    @torch.no_grad()
+    def _chunk_logp(self, chunk: _Chunk, explore: bool) -> np.ndarray:
+        """log pi(a | s) of every (step, sub-env) of the chunk, in one call (zeros: greedy)."""
+        inputs, actions = np.stack(chunk.dist_inputs), np.stack(chunk.actions)
+        if not explore:
+            return np.zeros(inputs.shape[:2], np.float32)
+        rows = inputs.shape[0] * inputs.shape[1]
+        logp = log_probs(
+            cast(RLModule, self.module).get_exploration_action_dist_cls(),
+            torch.from_numpy(inputs.reshape(rows, -1)),
+            torch.from_numpy(actions.reshape(rows, *actions.shape[2:])),
+        )
+        return logp.numpy().reshape(inputs.shape[:2])
+
+    def _episodes(self, chunk: _Chunk, logp: np.ndarray) -> tuple[list[SingleAgentEpisode], int]:
         """Cut the chunk's arrays into one episode (chunk) per sub-env segment."""
         obs = {k: np.stack([o[k] for o in chunk.obs]) for k in chunk.obs[0]}
         arrays = {
             "actions": np.stack(chunk.actions),
-            "logp": np.stack(chunk.logp),
+            "logp": logp,
             "inputs": np.stack(chunk.dist_inputs),
             "rewards": np.stack(chunk.rewards),
             "terminated": np.stack(chunk.terminated),
