@@ -37,11 +37,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from ctxtree.envs.effects import check_effects
     from ctxtree.summary import job_summary
     from ctxtree.training.algorithm import check_algorithm_config
+    from ctxtree.training.resources import resources_line
 
     contexts = sample_contexts(job.contexts)
     effects = check_effects(job, contexts)
     check_algorithm_config(job, contexts)
     print(job_summary(job))
+    print(f"resources  {resources_line(job, contexts)}")
     print("effects    (each driven parameter, low vs high, same seeds and actions)")
     for effect in effects:
         accepted = effect.param in job.contexts.accept_no_effect

@@ -38,6 +38,8 @@ PACKAGES = (
     "pydantic",
 )
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+NOT_HASHED = {"training": {"resources"}}
+"""Job fields that say where a run trains, not what: a run resumes with other values."""
 
 
 def algorithms_of(job: JobConfig) -> list[str]:
@@ -84,10 +86,8 @@ def resolved_lines(resolved: dict) -> list[str]:
 
 def settings_hash(job: JobConfig) -> str:
     """The hash a run directory binds to: the job as written and its resolved settings."""
-    blob = json.dumps(
-        {"job": job.model_dump(mode="json", exclude_none=True), "resolved": resolved_settings(job)},
-        sort_keys=True,
-    )
+    written = job.model_dump(mode="json", exclude_none=True, exclude=NOT_HASHED)
+    blob = json.dumps({"job": written, "resolved": resolved_settings(job)}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

@@ -73,6 +73,28 @@ class A2CHyperparameters(Hyperparameters):
         return value
 
 
+class Resources(StrictSection):
+    """What every trial reserves: its own process, its remote env runners and learners.
+
+    Where a policy trains, not what it learns: these fields are not part of a run's config
+    hash, so a run started on a small machine resumes on a bigger one (trials started after
+    the change reserve the new amounts). Each trial is one Ray placement group (RLlib's own
+    resource request for the config: the trial's bundle, one per remote env runner, one per
+    remote learner), so its env runner and learner actors start inside what it reserved.
+    """
+
+    cpus_per_trial: int = Field(default=1, ge=1, le=1024)
+    """CPUs of the trial's own process: the algorithm, its local env runner (sampling there
+    when ``training.num_env_runners`` is 0) and its local learner (``num_learners`` 0)."""
+    cpus_per_env_runner: int = Field(default=1, ge=1, le=1024)
+    """CPUs of each remote env runner (``training.num_env_runners`` of them)."""
+    num_learners: int = Field(default=0, ge=0, le=1024)
+    """Remote learner actors per policy (data-parallel); 0 trains in the trial's process."""
+    gpus_per_learner: float = Field(default=0, ge=0, le=64)
+    """GPUs of each learner (of the trial's own process when ``num_learners`` is 0);
+    fractions share one GPU between trials. 0: the learner trains on CPU."""
+
+
 class TrainingConfig(StrictSection):
     """How every policy of the job is trained."""
 
@@ -83,10 +105,13 @@ class TrainingConfig(StrictSection):
     seed: Seed = 0
     """Training seed (RLlib config.debugging(seed=...)); docs/method.md: what still varies."""
     num_env_runners: int = Field(default=0, ge=0, le=1024)
-    """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs)."""
+    """Remote env runners per policy; 0 samples in the learner's process (best on 2 CPUs).
+    Their CPUs: ``resources.cpus_per_env_runner``."""
     num_envs_per_env_runner: int | None = Field(default=None, ge=1, le=4096)
     """Vectorised env copies per runner (each seeded differently); default: ctxtree's
     defaults table per family and algorithm (``ctxtree.config.defaults``)."""
+    resources: Resources = Resources()
+    """CPUs, learners and GPUs every trial reserves (tree nodes, baselines, prune tests)."""
     architecture: Architecture = "f1"
     """Critic architecture: f1 = phi_s(s)^T phi_c(c) (Algorithm 1), f0 = MLP on concat."""
     model: ModelConfig = ModelConfig()

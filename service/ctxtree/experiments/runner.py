@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import get_args
 
 import pyarrow as pa
+import ray
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.checks import check_tree
@@ -35,6 +36,7 @@ from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_meth
 from ctxtree.ray_session import on_this_node, start_ray
 from ctxtree.run_dir import CELL_TABLES, RunDir
 from ctxtree.training.algorithm import check_algorithm_config
+from ctxtree.training.resources import require_cluster_fits
 from ctxtree.training.rollout import paired_episode_set
 from ctxtree.tree.driver import run_job
 from ctxtree.tree.node import NodeStatus
@@ -142,6 +144,7 @@ def run_experiment(job: JobConfig, run_dir: str, *, address: str | None = None):
 
     run.bind(job, start=start)
     start_ray(address)
+    require_cluster_fits(job, contexts, ray.cluster_resources())
     failed = []
     for i, cell in enumerate(cells):
         log(f"cell {i + 1}/{len(cells)}: {cell.name}")

@@ -114,13 +114,18 @@ def build_algorithm_config(
         )
         .env_runners(
             num_env_runners=training.num_env_runners,
+            num_cpus_per_env_runner=training.resources.cpus_per_env_runner,
             num_envs_per_env_runner=hyper.num_envs_per_env_runner,
             rollout_fragment_length="auto",
             # the env creator builds the vector env itself (numpy for the classic families)
             gym_env_vectorize_mode="vector_entry_point",
             env_runner_cls=BulkEnvRunner,
         )
-        .learners(num_learners=0)
+        .learners(
+            num_learners=training.resources.num_learners,
+            num_gpus_per_learner=training.resources.gpus_per_learner,
+        )
+        .resources(num_cpus_for_main_process=training.resources.cpus_per_trial)
         .rl_module(
             rl_module_spec=module_spec(
                 architecture=architecture or training.architecture,

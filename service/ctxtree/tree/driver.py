@@ -14,12 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import ray
+
 from ctxtree.config import JobConfig
 from ctxtree.config.checks import check_tree
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
+from ctxtree.training.resources import require_cluster_fits
 from ctxtree.tree.algorithm1 import Algorithm1, NodeExecutor, grow
 from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.progress import log
@@ -83,6 +86,7 @@ def run_job(
         f"{store.run.tune_storage()}"
     )
     start_ray(address)
+    require_cluster_fits(job, contexts, ray.cluster_resources())
     tree = Algorithm1(job=job, store=store, contexts=contexts, state=state)
     try:
         grow(tree, executor(job=job, store=store, contexts=contexts))

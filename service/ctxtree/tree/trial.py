@@ -38,6 +38,7 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.faults import fail_if_injected
 from ctxtree.training.algorithm import build_algorithm_config, learner_group_of, train_policy
 from ctxtree.training.policy import load_module, require_checkpoint
+from ctxtree.training.resources import trial_resources
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.store import TreeState, TreeStore
 
@@ -319,7 +320,9 @@ def train_node(
 
 
 def trial_trainable(*, job: JobConfig, contexts: ContextSet, plans: PlanSource):
-    """:func:`train_node` bound to one Tuner's job, contexts and plans, at 1 CPU per trial."""
+    """:func:`train_node` bound to one Tuner's job, contexts and plans; each trial reserves
+    ``training.resources`` (:func:`~ctxtree.training.resources.trial_resources`)."""
     return tune.with_resources(
-        tune.with_parameters(train_node, job=job, contexts=contexts, plans=plans), {"cpu": 1}
+        tune.with_parameters(train_node, job=job, contexts=contexts, plans=plans),
+        trial_resources(job, contexts),
     )
