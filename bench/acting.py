@@ -1,0 +1,123 @@
+"""Sampling speed of the bulk env runner: ctxtree's action draws against RLlib's classes.
+
+Per family and algorithm (each job's defaults: its env copies and F1 module), one env runner
+samples ``--steps`` env steps per repeat with exploration, alternating two acting paths in
+the same process: ctxtree's (:mod:`ctxtree.training.action_draws`: only the random draw per
+vector step, the chunk's log-probabilities in one call) and RLlib's (a ``TorchCategorical``
+/ ``TorchDiagGaussian`` built, sampled and asked for ``logp`` per vector step, what the
+runner did before). The two draw the same actions from the same seed (tests/
+test_action_draws.py), so only the time differs. Headline: the smallest speed-up over the
+families and algorithms (min over repeats of each, interleaved).
+
+    python bench/acting.py [--steps 2000 --repeats 9]
+    python bench/acting.py --smoke
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import torch
+
+import ctxtree.training.env_runner as env_runner
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+from ctxtree.ray_session import start_ray
+from ctxtree.training.action_draws import log_probs, sample_actions
+from ctxtree.training.algorithm import build_algorithm_config
+
+from common import RESULTS, bench_parser, min_median, write_result
+
+JOBS = RESULTS.parent.parent / "jobs"
+FAMILIES = {"pendulum": "dummy-pendulum", "cartpole": "dummy-cartpole", "acrobot": "dummy-acrobot"}
+
+
+def rllib_sample(dist_cls: Any, inputs: torch.Tensor) -> torch.Tensor:
+    """The draw as RLlib's ``GetActions`` connector makes it (a distribution per call)."""
+    return dist_cls.from_logits(inputs).sample()
+
+
+def rllib_logp(dist_cls: Any, inputs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    return dist_cls.from_logits(inputs).logp(actions)
+
+
+PATHS: dict[str, tuple[Callable, Callable]] = {
+    "ctxtree": (sample_actions, log_probs),
+    "rllib": (rllib_sample, rllib_logp),
+}
+
+
+def sample_seconds(runner: Any, path: str, steps: int) -> float:
+    """Seconds for one ``sample()`` of ``steps`` env steps on acting path ``path``."""
+    env_runner.sample_actions, env_runner.log_probs = PATHS[path]
+    try:
+        start = time.perf_counter()
+        runner.sample(num_timesteps=steps, explore=True)
+        return time.perf_counter() - start
+    finally:
+        env_runner.sample_actions, env_runner.log_probs = PATHS["ctxtree"]
+
+
+def measure(family: str, algorithm: str, *, steps: int, repeats: int) -> dict[str, Any]:
+    """Both paths' sampling steps/s (min and median over interleaved repeats)."""
+    job = load_job(JOBS / f"{FAMILIES[family]}.yaml")
+    contexts = sample_contexts(job.contexts)
+    config = build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=10)
+    algo = config.build_algo()
+    try:
+        runner = algo.env_runner
+        runner.sample(num_timesteps=steps, explore=True)  # warm-up
+        seconds: dict[str, list[float]] = {path: [] for path in PATHS}
+        for _ in range(repeats):
+            for path in PATHS:
+                seconds[path].append(sample_seconds(runner, path, steps))
+        rates = {path: [steps / s for s in seconds[path]] for path in PATHS}
+        return {
+            "num_envs": runner.num_envs,
+            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
+            "speedup_best": max(rates["ctxtree"]) / max(rates["rllib"]),
+        }
+    finally:
+        algo.stop()
+
+
+def main() -> None:
+    parser = bench_parser(__doc__)
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--repeats", type=int, default=9)
+    args = parser.parse_args()
+    steps, repeats = (200, 2) if args.smoke else (args.steps, args.repeats)
+    families = ["cartpole"] if args.smoke else list(FAMILIES)
+    start_ray()
+    results = {
+        f"{family}/{algorithm}": measure(family, algorithm, steps=steps, repeats=repeats)
+        for family in families
+        for algorithm in ("ppo", "a2c")
+    }
+    worst = min(results, key=lambda k: results[k]["speedup_best"])
+    for key, r in results.items():
+        rates = r["steps_per_s"]
+        print(
+            f"{key:14s} {r['num_envs']:2d} envs: ctxtree {rates['ctxtree']['median']:8.0f} "
+            f"rllib {rates['rllib']['median']:8.0f} steps/s (median); best x{r['speedup_best']:.2f}"
+        )
+    write_result(
+        name="acting",
+        metric="bulk env runner's sampling steps/s with ctxtree's action draws over RLlib's "
+        "distribution classes, worst family/algorithm (best repeat of each, interleaved)",
+        value=round(results[worst]["speedup_best"], 3),
+        unit="x",
+        target=None,
+        passed=None,
+        details={"steps_per_sample": steps, "repeats": repeats, "worst": worst, **results},
+        smoke=args.smoke,
+    )
+
+
+if __name__ == "__main__":
+    main()
