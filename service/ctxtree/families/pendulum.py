@@ -47,5 +47,11 @@ SPEC = FamilySpec(
         },
         # A2C got worse with more copies and larger batches (-1683 to -1755 vs -1502).
         "a2c": {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
+        # APPO, 200k steps, seeds 0-1 of the job's own contexts
+        # (bench/results/defaults_sweep_pendulum_appo_g09.json): PPO's gamma 0.9, lambda 0.95
+        # and lr 1e-3 reached -1226 (-1179, -1273) where gamma 0.95 / lambda 0.1 / lr 2e-3
+        # reached -1389 (-1206, -1573); 2000-step batches on 16 copies ran 3.4x faster but
+        # reached -1528.
+        "appo": {"gamma": 0.9, "lambda_": 0.95, "lr": 1e-3},
     },
 )
