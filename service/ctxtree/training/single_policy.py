@@ -95,18 +95,22 @@ def _check_out(out: Path) -> None:
 
 def train_single_policy(request: TrainRequest) -> TrainSummary:
     """Train, checkpoint and greedily evaluate one policy on all of the job's contexts."""
+    import ray
+
     from ctxtree.training.algorithm import (
         build_algorithm_config,
         check_algorithm_config,
         learner_embeddings,
         train_policy,
     )
+    from ctxtree.training.resources import require_cluster_fits
 
     job, out = request.job, Path(request.out)
     _check_out(out)
     contexts = sample_contexts(job.contexts)
     check_algorithm_config(job, contexts)
     start_ray(request.address)
+    require_cluster_fits(job, contexts, ray.cluster_resources())
     architecture = request.architecture or job.training.architecture
     algorithm = request.algorithm or job.training.algorithm
     config = build_algorithm_config(
