@@ -46,6 +46,7 @@ test-slow: setup
 bench: setup
 	$(PY) bench/peer_sb3.py
 	$(PY) bench/envs.py
+	$(PY) bench/acting.py
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py
