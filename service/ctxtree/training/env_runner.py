@@ -89,7 +89,7 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         # mode) switches nothing (ContextualModule.train skips a switch to the current mode).
         cast(torch.nn.Module, self.module).eval()
         chunk, ts = self._bulk_steps(num_timesteps, explore)
-        episodes, done = self._episodes(chunk, self._chunk_logp(chunk, explore))
+        episodes, done = self._episodes(chunk, explore)
         self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=ts)
         self._increase_sampled_metrics(ts, done)
         return episodes
@@ -174,9 +174,8 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         return chunk, ts
 
     @torch.no_grad()
-    def _chunk_logp(self, chunk: _Chunk, explore: bool) -> np.ndarray:
+    def _chunk_logp(self, inputs: np.ndarray, actions: np.ndarray, explore: bool) -> np.ndarray:
         """log pi(a | s) of every (step, sub-env) of the chunk, in one call (zeros: greedy)."""
-        inputs, actions = np.stack(chunk.dist_inputs), np.stack(chunk.actions)
         if not explore:
             return np.zeros(inputs.shape[:2], np.float32)
         rows = inputs.shape[0] * inputs.shape[1]
@@ -187,17 +186,17 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         )
         return logp.numpy().reshape(inputs.shape[:2])
 
-    def _episodes(self, chunk: _Chunk, logp: np.ndarray) -> tuple[list[SingleAgentEpisode], int]:
+    def _episodes(self, chunk: _Chunk, explore: bool) -> tuple[list[SingleAgentEpisode], int]:
         """Cut the chunk's arrays into one episode (chunk) per sub-env segment."""
         obs = {k: np.stack([o[k] for o in chunk.obs]) for k in chunk.obs[0]}
         arrays = {
             "actions": np.stack(chunk.actions),
-            "logp": logp,
             "inputs": np.stack(chunk.dist_inputs),
             "rewards": np.stack(chunk.rewards),
             "terminated": np.stack(chunk.terminated),
             "truncated": np.stack(chunk.truncated),
         }
+        arrays["logp"] = self._chunk_logp(arrays["inputs"], arrays["actions"], explore)
         restart, ends = np.stack(chunk.restart), arrays["terminated"] | arrays["truncated"]
         steps = len(chunk.actions)
         episodes, done = [], 0
