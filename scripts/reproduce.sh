@@ -16,6 +16,9 @@
 #    what its verdict needs (algo1, base F1 and the fair F1 base, EARNED_METHODS): the other
 #    baselines are the paper tree's run's, the same seeds and budgets.
 #    SKIP_NOPRUNE=1 leaves out step 3.
+# 5. With POOLED=1, each job also as <job>-pooled: the earned tree whose children stay when
+#    their mean is ahead of the continued parent (tree.keep_child=ahead), so that a split
+#    pays on the pooled net gain's interval alone (EARNED_METHODS as in step 4).
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500 and asset
 # allocation; transformation-acrobot (degenerate) and the 200-step CartPoles (saturated) stay
@@ -55,6 +58,7 @@ declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [as
 # The tree whose children earn their budget (docs/method.md, "Children that earn their budget").
 EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
              --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
+POOLED_TREE=("${EARNED_TREE[@]}" --set tree.keep_child=ahead)
 EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
                 --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
@@ -140,18 +144,16 @@ run_and_report() {
   return $rc
 }
 
-# finished_elsewhere NAME: its report records success and its run is not here (a finished
-# run's saved tables hold nothing left to train, and code that changed the settings' hash since
-# would refuse to resume it)
-finished_elsewhere() {
-  [[ -z ${FORCE:-} && ! -d runs/results/$1 ]] &&
-    grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
+# finished NAME: its report records success (a finished run holds nothing left to train, and
+# code that changed the settings' hash since would refuse to resume it)
+finished() {
+  [[ -z ${FORCE:-} ]] && grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
 }
 
 # run_unless_finished NAME ARGS...: run_and_report, or say where the finished report is
 run_unless_finished() {
-  if finished_elsewhere "$1"; then
-    log "$1: finished on another checkout (docs/results/$1/RUN.md); skipped"
+  if finished "$1"; then
+    log "$1: finished (docs/results/$1/RUN.md); skipped"
     return 0
   fi
   run_and_report "$@"
@@ -183,6 +185,10 @@ for job in "${@:-${ORDER[@]}}"; do
   fi
   if [[ -n ${EARNED:-} ]]; then
     run_unless_finished "$job-earned" "jobs/$job.yaml" "${args[@]}" "${EARNED_TREE[@]}" \
+      "${EARNED_METHODS[@]}"
+  fi
+  if [[ -n ${POOLED:-} ]]; then
+    run_unless_finished "$job-pooled" "jobs/$job.yaml" "${args[@]}" "${POOLED_TREE[@]}" \
       "${EARNED_METHODS[@]}"
   fi
 done

@@ -46,6 +46,10 @@ CASES = {
         _set(_pend(), ["contexts", "features", 0, "mu"], 1),
         "contexts.features[0].mu",
     ),
+    "judgement without prune": (
+        _set(_set(_pend(), ["tree"], {"prune": False}), ["tree", "keep_child"], "ahead"),
+        "tree.keep_child = 'ahead': needs tree.prune: true",
+    ),
     "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
     "unknown feature param": (
         _set(_pend(), ["contexts", "features", 0, "name"], "gee"),
@@ -178,6 +182,7 @@ FIELD_CASES: dict[tuple, list] = {
     ("tree", "prune"): ["yes", 1],
     ("tree", "min_node_steps"): [0, True],
     ("tree", "rule"): ["magic", 1],
+    ("tree", "keep_child"): ["pooled", True],
     ("clustering", "k"): [1, 65, True],
     ("clustering", "n_init"): [0, 1001],
     ("clustering", "silhouette_sample"): [99],

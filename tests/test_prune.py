@@ -90,6 +90,24 @@ def test_the_net_gain_interval_refuses_a_gain_within_noise():
     assert "do not gain" in verdict.reason
 
 
+def test_children_ahead_pay_together_when_their_pooled_gain_is_significant():
+    """Dummy-CartPole-500 seed 2 (+3.4 and +4.3, neither significant alone): undone by the
+    per-child test, kept when the pooled net gain's interval decides; a child behind its
+    alternative still goes back under partial undo, and a pooled gain within noise pays
+    under neither rule."""
+    children = ((3.4, 100, 0.07), (4.3, 100, 0.06))
+    earned = {"undo": "partial", "net_gain_test": "interval"}
+    assert not _verdict(*children, **earned).pays
+    verdict = _verdict(*children, **earned, keep_child="ahead")
+    assert verdict.kept == ("0.0", "0.1") and verdict.net_gain.ci_low > 0
+    mixed = _verdict((3.4, 100, 0.01), (-2.0, 100, 0.4), **earned, keep_child="ahead")
+    assert mixed.kept == ("0.0",) and mixed.undone == ("0.1",)
+    noise = _verdict((1.0, 100, 0.6), (0.5, 100, 0.8), **earned, keep_child="ahead")
+    assert not noise.pays and "do not gain" in noise.reason
+    behind = _verdict((-1.0, 100, 0.6), (-0.5, 100, 0.8), **earned, keep_child="ahead")
+    assert not behind.pays and "no child beat the parent (best" in behind.reason
+
+
 def test_a_verdict_sends_undone_contexts_to_the_continuation_with_the_unspent_budget():
     """Partial undo: the losing child acts with the continuation, which now serves (and
     trains on) its contexts only, with that child's unspent budget; the kept child trains

@@ -69,8 +69,8 @@ def job_summary(job: JobConfig) -> str:
             f"judgement  against the "
             f"{'continued parent' if tree.judge_against == 'continued' else 'parent as it stands'}"
             f" after {tree.judge_at:g} of "
-            f"each child's budget, undo {tree.undo}, net gain by its {tree.net_gain_test}, "
-            f"children start from {tree.init}"
+            f"each child's budget, children kept when {tree.keep_child}, undo {tree.undo}, "
+            f"net gain by its {tree.net_gain_test}, children start from {tree.init}"
         )
     lines += hyperparameter_lines(job)
     if job.experiment is not None:

@@ -37,6 +37,7 @@ def check_judgement(job: JobConfig) -> None:
         "judge_at": tree.judge_at != 1.0,
         "undo": tree.undo != "whole",
         "net_gain_test": tree.net_gain_test != "point",
+        "keep_child": tree.keep_child != "significant",
     }
     for name, set_ in changed.items():
         if set_:

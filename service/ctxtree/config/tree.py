@@ -64,8 +64,8 @@ class TreeConfig(StrictSection):
     prune: bool = True
     """A split must pay: once a node's children are trained (``judge_at``), each is compared
     with the alternative (``judge_against``) on the child's contexts (paired episodes). The
-    split pays when some child is better with p < ``prune_alpha`` and the net gain on the
-    node's contexts (the children's differences weighted by their contexts) is above 0
+    split pays when some child is better (``keep_child``) and the net gain on the node's
+    contexts (the children's differences weighted by their contexts) is above 0
     (``net_gain_test``); under ``undo: partial`` only the children that are better stay and
     the others' contexts go back to the alternative's policy. A split that does not pay is
     undone (children kept as ``pruned``, the node is a leaf again and the composite routes
@@ -82,8 +82,14 @@ class TreeConfig(StrictSection):
     and only the children that pay train the rest of their budget."""
     undo: Literal["whole", "partial"] = "whole"
     """whole: a split that pays keeps all its children, one that does not is undone whole
-    (the earlier rule); partial: only the children that beat the alternative are kept, the
-    others' contexts go back to it."""
+    (the earlier rule); partial: only the children that are better (``keep_child``) are
+    kept, the others' contexts go back to it."""
+    keep_child: Literal["significant", "ahead"] = "significant"
+    """Which children pay (``prune``): "significant", those that beat the alternative with
+    p < ``prune_alpha`` (the paper's rule, per child); "ahead", those whose mean return is
+    above the alternative's, so that whether the split pays is the net gain's test alone
+    (``net_gain_test``, pooled over the children kept: with "interval", a split pays when
+    its gain is significant, though no child alone is)."""
     net_gain_test: Literal["point", "interval"] = "point"
     """How the split's net gain must be above 0: its point estimate (the earlier rule) or
     the lower bound of its 95% interval (stratified paired bootstrap over the children's

@@ -11,11 +11,12 @@ initial-state seed, tested with a two-sided paired t-test. A child *beats* the a
 when its mean return is higher with p < ``tree.prune_alpha``.
 
 The verdict (:func:`judge_split`, pure): under ``undo: whole`` the split pays when some
-child beats the alternative and the net gain (the children's differences weighted by their
-share of the contexts) is above 0, by its point estimate or by the lower bound of its
-stratified bootstrap interval (``tree.net_gain_test``); under ``undo: partial`` only the
-children that beat the alternative are kept, the others count 0 in the net gain and their
-contexts go back to the alternative (their leaf ``acts_with`` it). A split that does not
+child is better than the alternative (``tree.keep_child``: it beats it with p <
+``prune_alpha``, or its mean is ahead) and the net gain (the children's differences
+weighted by their share of the contexts) is above 0, by its point estimate or by the lower
+bound of its stratified bootstrap interval (``tree.net_gain_test``); under ``undo:
+partial`` only the children that are better are kept, the others count 0 in the net gain
+and their contexts go back to the alternative (their leaf ``acts_with`` it). A split that does not
 pay is undone whole: its children are kept in the store as ``pruned`` with their numbers
 and the parent is a leaf again (acting with its continuation when there is one).
 
@@ -128,7 +129,7 @@ def judge_split(
 ) -> SplitVerdict:
     """The verdict on one split from its children's comparisons (see the module doc)."""
     alpha = tree.prune_alpha
-    beats = {k.node_id for k in kids if beats_parent(results[k.node_id].comparison, alpha)}
+    beats = {k.node_id for k in kids if _pays(results[k.node_id].comparison, tree)}
     if tree.undo == "partial":
         kept = [k for k in kids if k.node_id in beats]
     else:
@@ -144,8 +145,9 @@ def judge_split(
     if not kept:
         best = max(kids, key=lambda k: results[k.node_id].comparison.mean_difference)
         top = results[best.node_id].comparison
+        how = f" with p < {alpha}" if tree.keep_child == "significant" else ""
         reason = (
-            f"no child beat the {_alternative(tree)} with p < {alpha} (best {best.node_id}: "
+            f"no child beat the {_alternative(tree)}{how} (best {best.node_id}: "
             f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
         )
     elif bound <= 0:
@@ -159,6 +161,13 @@ def judge_split(
     kept_ids = tuple(k.node_id for k in kept)
     undone = tuple(k.node_id for k in kids if k.node_id not in kept_ids)
     return SplitVerdict(kept=kept_ids, undone=undone, net_gain=gain, reason=reason)
+
+
+def _pays(result: PairedComparison, tree: TreeConfig) -> bool:
+    """A child counts as better than its alternative under ``tree.keep_child``."""
+    if tree.keep_child == "ahead":
+        return result.mean_difference > 0
+    return beats_parent(result, tree.prune_alpha)
 
 
 def _alternative(tree: TreeConfig) -> str:
