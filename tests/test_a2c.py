@@ -55,6 +55,44 @@ def test_a2c_loss_is_the_textbook_loss(ray_local):
     torch.testing.assert_close(loss, expected)
 
 
+def test_a2c_without_standardising_uses_the_advantages_as_computed(ray_local):
+    """GAE's connector standardises its advantages over the whole batch (bootstrap rows
+    included); before that they are V_target - V(s, c) with the weights the one update step
+    starts from, so ``standardize_advantages: false`` takes them from the targets."""
+    _, _, config = _config(ray_local)
+    algo = config.build_algo()
+    try:
+        learner = algo.learner_group._learner
+        episodes = algo.env_runner.sample(num_timesteps=256)
+        batch = learner._learner_connector(
+            rl_module=learner.module, batch={}, episodes=episodes, shared_data={}
+        )[DEFAULT_MODULE_ID]
+        module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+        with torch.no_grad():
+            raw = batch[Postprocessing.VALUE_TARGETS] - module.compute_values(batch)
+        mask = batch[Columns.LOSS_MASK]
+        standardised = (raw - raw.mean()) / raw.std(unbiased=False)
+        torch.testing.assert_close(
+            standardised[mask], batch[Postprocessing.ADVANTAGES][mask], atol=1e-5, rtol=0
+        )
+        config.standardize_advantages = False
+        fwd = module.forward_train(batch)
+        loss = learner.compute_loss_for_module(
+            module_id=DEFAULT_MODULE_ID, config=config, batch=batch, fwd_out=fwd
+        )
+        dist = torch.distributions.Categorical(logits=fwd[Columns.ACTION_DIST_INPUTS])
+        values = module.compute_values(batch)
+        targets = batch[Postprocessing.VALUE_TARGETS]
+        expected = (
+            -(dist.log_prob(batch[Columns.ACTIONS]) * raw.detach())[mask].mean()
+            + config.vf_loss_coeff * ((values - targets) ** 2)[mask].mean()
+            - config.entropy_coeff * dist.entropy()[mask].mean()
+        )
+        torch.testing.assert_close(loss, expected)
+    finally:
+        algo.stop()
+
+
 def test_a2c_takes_one_step_per_batch_where_ppo_takes_many(ray_local):
     for name, passes in (("a2c", 1), ("ppo", 10)):
         _, _, config = _config(ray_local, name)

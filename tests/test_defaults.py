@@ -54,3 +54,20 @@ def test_a2c_refuses_epochs_and_minibatches_in_the_job():
     common = parse_job({**job_dict(), "training": {"common": {"num_epochs": 4}}})
     a2c = common.training.model_copy(update={"algorithm": "a2c"})
     assert resolve_hyperparameters(a2c, "pendulum").num_epochs == 1  # common.* is PPO/APPO's
+
+
+def test_only_a2c_chooses_whether_its_advantages_are_standardised():
+    """PPO's advantages are always standardised (RLlib's GAE), APPO's never (V-trace); A2C's
+    as its defaults or the job say, and only ``training.a2c`` may say it."""
+    for algo, expected in (("ppo", True), ("appo", False)):
+        assert (
+            resolve_hyperparameters(
+                TrainingConfig(algorithm=algo), "cartpole"
+            ).standardize_advantages
+            is expected
+        )
+    job = parse_job({**job_dict(), "training": {"a2c": {"standardize_advantages": False}}})
+    a2c = job.training.model_copy(update={"algorithm": "a2c"})
+    assert resolve_hyperparameters(a2c, "pendulum").standardize_advantages is False
+    with pytest.raises(ConfigError, match=r"training\.common\.standardize_advantages"):
+        parse_job({**job_dict(), "training": {"common": {"standardize_advantages": False}}})

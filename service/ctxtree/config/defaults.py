@@ -42,7 +42,12 @@ DEFAULTS: dict[str, dict[str, float]] = {
     # 40k 4038/5607 vs 2284/2576 steps/s, return 164.7/110.1 vs 137.6/109.2; dummy-acrobot
     # 100k -136.2/-140.6 vs -135.0/-135.2. 512-step batches at lr 3e-3 ran 1.5x faster
     # again but learned too late (cartpole 30k: 42-50 where 256 steps reached 42-123).
-    "a2c": {"lr": 2e-3, "train_batch_size": 256, "grad_clip": 10.0},
+    "a2c": {
+        "lr": 2e-3,
+        "train_batch_size": 256,
+        "grad_clip": 10.0,
+        "standardize_advantages": True,
+    },
     # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
     # 4 env copies as when this was measured (with 16, cartpole 40k reached 48.6).
     "appo": {
@@ -72,6 +77,9 @@ class ResolvedHyperparameters:
     clip_param: float
     vf_clip_param: float
     num_envs_per_env_runner: int
+    standardize_advantages: bool
+    """Whether the policy loss's advantages are standardised per batch: A2C's choice
+    (``training.a2c``); always for PPO (RLlib's GAE), never for APPO (V-trace)."""
 
 
 def resolve_hyperparameters(training: TrainingConfig, family: str) -> ResolvedHyperparameters:
@@ -89,8 +97,10 @@ def resolve_hyperparameters(training: TrainingConfig, family: str) -> ResolvedHy
         merged["num_envs_per_env_runner"] = training.num_envs_per_env_runner
     if algo == "a2c":
         merged.update(num_epochs=1, minibatch_size=None)
+    else:
+        merged["standardize_advantages"] = algo == "ppo"
     ints = {"train_batch_size", "num_epochs", "minibatch_size", "num_envs_per_env_runner"}
-    values = {
+    values: dict[str, Any] = {
         f.name: (
             int(merged[f.name]) if f.name in ints and merged[f.name] is not None else merged[f.name]
         )

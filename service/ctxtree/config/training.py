@@ -65,6 +65,10 @@ class Hyperparameters(StrictSection):
 class A2CHyperparameters(Hyperparameters):
     """A2C's overrides: no epochs or minibatches (``common.*`` ones apply to PPO/APPO only)."""
 
+    standardize_advantages: bool | None = None
+    """Standardise each batch's advantages (what RLlib's GAE does for PPO) or use them as
+    computed (Stable-Baselines3's A2C and the original algorithm)."""
+
     @field_validator("num_epochs", "minibatch_size")
     @classmethod
     def _one_step(cls, value: int | None) -> int | None:

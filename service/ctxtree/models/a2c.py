@@ -2,8 +2,10 @@
 
 Synchronous advantage actor-critic: each iteration samples ``train_batch_size`` env steps from
 all env runners synchronously, computes GAE advantages and value targets (the same learner
-connector PPO uses; advantages are standardised per batch), and takes exactly one gradient
-step on the whole batch with the loss
+connector PPO uses, which standardises the advantages per batch; with
+``standardize_advantages`` off the loss uses them as computed, V_target - V(s, c), as
+Stable-Baselines3's A2C does), and takes exactly one gradient step on the whole batch with
+the loss
 
     -log pi(a|s, c) * A  +  vf_loss_coeff * (V(s, c) - V_target)^2  -  entropy_coeff * H(pi)
 
@@ -43,6 +45,8 @@ class A2CConfig(PPOConfig):
         self.minibatch_size = None
         self.use_kl_loss = False
         self.kl_coeff = 0.0
+        self.standardize_advantages = True
+        """False: the loss's advantages are V_target - V(s, c), not standardised."""
 
     @override(PPOConfig)
     def get_default_learner_class(self) -> type:
@@ -78,9 +82,12 @@ class A2CTorchLearner(PPOLearner):
         dist_cls = cast(RLModule, module).get_train_action_dist_cls()
         dist = dist_cls.from_logits(fwd_out[Columns.ACTION_DIST_INPUTS])
         logp = cast(torch.Tensor, dist.logp(batch[Columns.ACTIONS]))
-        advantages = batch[Postprocessing.ADVANTAGES]
         values = module.compute_values(batch, embeddings=fwd_out.get(Columns.EMBEDDINGS))
         targets = batch[Postprocessing.VALUE_TARGETS]
+        advantages = batch[Postprocessing.ADVANTAGES]
+        if not cast(A2CConfig, config).standardize_advantages:
+            # one step per batch: V is the network GAE read, so this is GAE's own advantage
+            advantages = (targets - values).detach()
         policy_loss = mean(-logp * advantages)
         vf_loss = mean(torch.pow(values - targets, 2.0))
         entropy = mean(cast(torch.Tensor, dist.entropy()))
