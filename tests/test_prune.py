@@ -38,9 +38,14 @@ def test_a_child_beats_its_parent_only_when_better_and_significant():
     assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
 
 
+PAPER_VERDICT = {"undo": "whole", "keep_child": "significant", "net_gain_test": "point"}
+"""The paper tree's verdict rule (today's defaults, pinned: the tests read as that rule)."""
+
+
 def _verdict(*children: tuple[float, int, float], **tree):
-    """The verdict on a split whose children are (child - alternative, contexts, p); each
-    child's episodes are 100 differences of that mean and a spread that matches p."""
+    """The verdict on a split whose children are (child - alternative, contexts, p), by the
+    paper tree's rule unless ``tree`` says otherwise; each child's episodes are 100
+    differences of that mean and a spread that matches p."""
     kids = [
         NodeRecord(f"0.{i}", "0", 1, "a2c", n_contexts=n, vs_parent=d)
         for i, (d, n, _) in enumerate(children)
@@ -52,7 +57,7 @@ def _verdict(*children: tuple[float, int, float], **tree):
         noise = (noise - noise.mean()) / noise.std(ddof=1)
         diffs = d + noise * abs(d) / z * 10  # se = sd / 10
         results[k.node_id] = ChildResult(PairedComparison(d, p, d - 1, d + 1), diffs)
-    config = TreeConfig(**tree)
+    config = TreeConfig(**(PAPER_VERDICT | tree))
     return judge_split(kids, results, config)
 
 

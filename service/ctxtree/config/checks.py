@@ -32,15 +32,8 @@ def check_judgement(job: JobConfig) -> None:
     tree = job.tree
     if tree.prune:
         return
-    changed = {
-        "judge_against": tree.judge_against != "parent",
-        "judge_at": tree.judge_at != 1.0,
-        "undo": tree.undo != "whole",
-        "net_gain_test": tree.net_gain_test != "point",
-        "keep_child": tree.keep_child != "significant",
-    }
-    for name, set_ in changed.items():
-        if set_:
+    for name in ("judge_against", "judge_at", "undo", "net_gain_test", "keep_child"):
+        if name in tree.model_fields_set:
             raise ConfigError(f"tree.{name}", getattr(tree, name), "needs tree.prune: true")
 
 

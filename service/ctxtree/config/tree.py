@@ -97,7 +97,8 @@ class TreeConfig(StrictSection):
     prune_episodes: int = Field(default=100, ge=10, le=MAX_BATCH)
     """Paired episodes per child in that comparison (stratified by true group)."""
     prune_alpha: float = Field(default=0.05, gt=0, lt=1)
-    """Significance a child must reach (two-sided paired t-test, child better)."""
+    """Significance a child must reach under ``keep_child: significant`` (two-sided paired
+    t-test, child better)."""
     min_node_steps: Steps = 1
     """Floor of a node's budget under ``budget: proportional`` (a cluster of 5% of the
     contexts would otherwise get 5% of the budget); at most the per-node budget."""
