@@ -2,7 +2,8 @@
 
 Each variant is a name and ``key=value`` overrides of the job's training section: a
 hyperparameter (``lr=0.001``, ``minibatch_size=256``, set in ``training.common``),
-``num_envs_per_env_runner=16``, ``architecture=f0``, or a model field
+``num_envs_per_env_runner=16``, ``architecture=f0``, A2C's ``standardize_advantages=false``
+(set in ``training.a2c``), or a model field
 (``model.action_std=free``); a variant without overrides is ctxtree's defaults. For each
 seed the variants run one after another (interleaved), each trained for ``--steps`` env
 steps and evaluated greedily on the same paired, stratified episode set (100 episodes).
@@ -40,6 +41,7 @@ from common import bench_parser, write_result
 torch.set_num_threads(1)
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 TOP_LEVEL = {"num_envs_per_env_runner", "architecture"}
+A2C_ONLY = {"standardize_advantages"}
 
 
 def variant_job(job_path: Path, algorithm: str, overrides: str) -> Any:
@@ -52,6 +54,8 @@ def variant_job(job_path: Path, algorithm: str, overrides: str) -> Any:
         value = yaml.safe_load(raw)
         if key in TOP_LEVEL:
             training[key] = value
+        elif key in A2C_ONLY:
+            training.setdefault("a2c", {})[key] = value
         elif key.startswith("model."):
             training.setdefault("model", {})[key.removeprefix("model.")] = value
         else:

@@ -31,9 +31,15 @@ def test_family_and_algorithm_entries_override_the_general_ones():
     a2c = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "cartpole")
     assert a2c.lr == DEFAULTS["a2c"]["lr"] and a2c.minibatch_size is None
     assert a2c.num_epochs == 1
+    assert a2c.lambda_ == DEFAULTS["a2c"]["lambda_"]  # (*, a2c) beats (*, *)
     a2c_pendulum = resolve_hyperparameters(TrainingConfig(algorithm="a2c"), "pendulum")
-    assert a2c_pendulum.num_envs_per_env_runner == 4  # (pendulum, a2c) beats (*, *)
-    assert a2c_pendulum.gamma == pendulum_defaults["*"]["gamma"]
+    # (pendulum, a2c) beats (pendulum, *), which beats (*, a2c)
+    assert a2c_pendulum.lambda_ == pendulum_defaults["a2c"]["lambda_"] != DEFAULTS["a2c"]["lambda_"]
+    assert (
+        a2c_pendulum.gamma == pendulum_defaults["a2c"]["gamma"] != pendulum_defaults["*"]["gamma"]
+    )
+    appo_pendulum = resolve_hyperparameters(TrainingConfig(algorithm="appo"), "pendulum")
+    assert appo_pendulum.num_epochs == pendulum_defaults["*"]["num_epochs"]  # (pendulum, *)
 
 
 def test_the_jobs_values_win():
@@ -68,6 +74,6 @@ def test_only_a2c_chooses_whether_its_advantages_are_standardised():
         )
     job = parse_job({**job_dict(), "training": {"a2c": {"standardize_advantages": False}}})
     a2c = job.training.model_copy(update={"algorithm": "a2c"})
-    assert resolve_hyperparameters(a2c, "pendulum").standardize_advantages is False
+    assert resolve_hyperparameters(a2c, "cartpole").standardize_advantages is False
     with pytest.raises(ConfigError, match=r"training\.common\.standardize_advantages"):
         parse_job({**job_dict(), "training": {"common": {"standardize_advantages": False}}})

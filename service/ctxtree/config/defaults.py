@@ -42,8 +42,14 @@ DEFAULTS: dict[str, dict[str, float]] = {
     # 40k 4038/5607 vs 2284/2576 steps/s, return 164.7/110.1 vs 137.6/109.2; dummy-acrobot
     # 100k -136.2/-140.6 vs -135.0/-135.2. 512-step batches at lr 3e-3 ran 1.5x faster
     # again but learned too late (cartpole 30k: 42-50 where 256 steps reached 42-123).
+    # lambda 1 (n-step returns, SB3's A2C default) against 0.95, sweep seeds 0-4 of the jobs'
+    # own contexts (bench/results/defaults_sweep_*_a2c_lambda.json): dummy-cartpole 40k
+    # 150.5 vs 116.0, dummy-acrobot 100k (seeds 0-2) -132.3 vs -142.6 (a probe on
+    # contextual-asset-allocation, 40,960 steps, seeds 0-2, returned the same to the decimal;
+    # no result file: the sweep bench runs the dummy-<family> jobs).
     "a2c": {
         "lr": 2e-3,
+        "lambda_": 1.0,
         "train_batch_size": 256,
         "grad_clip": 10.0,
         "standardize_advantages": True,

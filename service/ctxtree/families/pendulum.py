@@ -45,8 +45,20 @@ SPEC = FamilySpec(
             "num_epochs": 10,
             "minibatch_size": 256,
         },
-        # A2C got worse with more copies and larger batches (-1683 to -1755 vs -1502).
-        "a2c": {"lr": 1e-3, "train_batch_size": 128, "num_envs_per_env_runner": 4},
+        # A2C, 200k steps, sweep seeds 0-4 of the job's own contexts
+        # (bench/results/defaults_sweep_pendulum_a2c.json): rl-zoo's gamma 0.9 and lambda 0.9
+        # with advantages as computed (not standardised, as SB3's A2C) on 16 copies of 16
+        # steps reached -1460 at 2.2x the steps/s, where gamma 0.95 / lambda 0.1 with
+        # standardised advantages on 4 copies of 32 steps reached -1550 (under those, more
+        # copies and larger batches had been worse: -1683 to -1755 vs -1502).
+        "a2c": {
+            "lr": 1e-3,
+            "gamma": 0.9,
+            "lambda_": 0.9,
+            "standardize_advantages": False,
+            "train_batch_size": 256,
+            "num_envs_per_env_runner": 16,
+        },
         # APPO, 200k steps, seeds 0-1 of the job's own contexts
         # (bench/results/defaults_sweep_pendulum_appo_g09.json): PPO's gamma 0.9, lambda 0.95
         # and lr 1e-3 reached -1226 (-1179, -1273) where gamma 0.95 / lambda 0.1 / lr 2e-3
