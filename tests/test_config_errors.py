@@ -343,3 +343,15 @@ def test_settings_rllib_refuses_are_caught_before_training(tmp_path, capsys):
     data["training"]["ppo"] = {"minibatch_size": 5000}
     err = _run(tmp_path, data, capsys)
     assert "training.ppo" in err and "minibatch_size" in err
+
+
+def test_a_stored_prune_off_job_validates_again():
+    """A run directory stores the job with every field set (``job.json``): a job with
+    ``tree.prune: false`` and the judgement's defaults must read back."""
+    from ctxtree.config.checks import check_tree
+    from ctxtree.job import parse_job
+
+    job = parse_job(_set(_pend(), ["tree"], {"prune": False}))
+    stored = parse_job(job.model_dump(mode="json", by_alias=True))
+    assert stored == job
+    check_tree(stored)  # what a run checks before it trains (and an experiment per cell)

@@ -33,8 +33,9 @@ def check_judgement(job: JobConfig) -> None:
     if tree.prune:
         return
     for name in ("judge_against", "judge_at", "undo", "net_gain_test", "keep_child"):
-        if name in tree.model_fields_set:
-            raise ConfigError(f"tree.{name}", getattr(tree, name), "needs tree.prune: true")
+        value = getattr(tree, name)
+        if value != type(tree).model_fields[name].default:  # a stored job sets every field
+            raise ConfigError(f"tree.{name}", value, "needs tree.prune: true")
 
 
 def check_budget(job: JobConfig) -> None:
