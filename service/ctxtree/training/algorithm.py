@@ -179,7 +179,7 @@ def _hyperparameters(cfg: AlgorithmConfig, hyper: ResolvedHyperparameters, algo:
         if algo == "ppo":
             cfg.learners(learner_class=PPOLearner)
         else:
-            cast(A2CConfig, cfg).standardize_advantages = bool(hyper.standardize_advantages)
+            cast(A2CConfig, cfg).standardize_advantages = hyper.standardize_advantages
         # ctxtree's PPO and A2C learners check all gradients for nan/inf in one call
         cfg.framework(torch_skip_nan_gradients=True)
         cast(PPOConfig, cfg).training(

@@ -129,11 +129,11 @@ def judge_split(
 ) -> SplitVerdict:
     """The verdict on one split from its children's comparisons (see the module doc)."""
     alpha = tree.prune_alpha
-    beats = {k.node_id for k in kids if _pays(results[k.node_id].comparison, tree)}
+    better = {k.node_id for k in kids if _pays(results[k.node_id].comparison, tree)}
     if tree.undo == "partial":
-        kept = [k for k in kids if k.node_id in beats]
+        kept = [k for k in kids if k.node_id in better]
     else:
-        kept = list(kids) if beats else []
+        kept = list(kids) if better else []
     total = sum(k.n_contexts for k in kids)
     counted = kept or kids
     gain = weighted_net_gain(
