@@ -50,6 +50,10 @@ CASES = {
         _set(_set(_pend(), ["tree"], {"prune": False}), ["tree", "keep_child"], "ahead"),
         "tree.keep_child = 'ahead': needs tree.prune: true",
     ),
+    "several continuations judged against the parent": (
+        _set(_pend(), ["tree"], {"continuations": 2}),
+        "tree.continuations = 2: needs tree.judge_against: continued",
+    ),
     "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
     "unknown feature param": (
         _set(_pend(), ["contexts", "features", 0, "name"], "gee"),
@@ -183,6 +187,7 @@ FIELD_CASES: dict[tuple, list] = {
     ("tree", "min_node_steps"): [0, True],
     ("tree", "rule"): ["magic", 1],
     ("tree", "keep_child"): ["pooled", True],
+    ("tree", "continuations"): [0, 5, True],
     ("clustering", "k"): [1, 65, True],
     ("clustering", "n_init"): [0, 1001],
     ("clustering", "silhouette_sample"): [99],

@@ -17,9 +17,12 @@ from ctxtree.tree.driver import run_job
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, Verdict
 from ctxtree.tree.prune import (
     ChildResult,
+    ChildRuns,
     SplitVerdict,
     apply_verdict,
     beats_parent,
+    best_alternative,
+    child_result,
     judge_split,
     net_gain,
 )
@@ -111,6 +114,26 @@ def test_children_ahead_pay_together_when_their_pooled_gain_is_significant():
     assert not noise.pays and "do not gain" in noise.reason
     behind = _verdict((-1.0, 100, 0.6), (-0.5, 100, 0.8), **earned, keep_child="ahead")
     assert not behind.pays and "no child beat the parent (best" in behind.reason
+
+
+def test_children_are_judged_against_the_best_continuation_on_their_contexts():
+    """Two continuations: the better one on the children's episodes, each child's mean
+    weighted by its contexts, is the alternative (not the better one on the larger child
+    alone, nor the mean of both); a child ahead of the luckier continuation only is not."""
+    kids = [NodeRecord("0.0", "0", 1, "ppo", n_contexts=30), NodeRecord("0.1", "0", 1, "ppo")]
+    kids[1].n_contexts = 10
+    ones = np.ones(50)
+    runs = {  # continuation .c2 is behind on 0.0's contexts but far ahead on 0.1's
+        "0.0": ChildRuns(child=5 * ones, alternatives={"0.c": 4 * ones, "0.c2": 3 * ones}, seed=1),
+        "0.1": ChildRuns(child=5 * ones, alternatives={"0.c": 0 * ones, "0.c2": 8 * ones}, seed=2),
+    }
+    choice = best_alternative(kids, runs)
+    assert choice.node_id == "0.c2"  # (30 x 3 + 10 x 8) / 40 = 4.25 > (30 x 4 + 0) / 40 = 3
+    assert choice.spread == pytest.approx(1.25)
+    assert child_result(runs["0.0"], choice.node_id).comparison.mean_difference == 2.0
+    assert child_result(runs["0.1"], choice.node_id).comparison.mean_difference == -3.0
+    one = {k: ChildRuns(r.child, {"0.c": r.alternatives["0.c"]}, r.seed) for k, r in runs.items()}
+    assert best_alternative(kids, one) == ("0.c", None)
 
 
 def test_a_verdict_sends_undone_contexts_to_the_continuation_with_the_unspent_budget():
@@ -252,11 +275,18 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     children stop at a quarter, and the continuation trains what they did not spend, so the
     tree costs what the paper's (full-budget children) would, and the root's contexts are
     served by the continued parent."""
-    job = _toy(judge_against="continued", judge_at=0.25, undo="partial", init="parent")
+    job = _toy(
+        judge_against="continued", judge_at=0.25, undo="partial", init="parent", continuations=2
+    )
     run_dir = str(tmp_path / "early")
     outcome = run_job(job, run_dir)
     state = TreeStore(run_dir).read_tree()
-    root, cont = state.nodes["0"], state.nodes["0.c"]
+    root, other = state.nodes["0"], state.nodes["0.c2"]
+    assert root.judged_against in ("0.c", "0.c2") and root.continuation_spread >= 0
+    cont = state.nodes[root.judged_against]  # the better continuation acts and trains on
+    assert other.seed == job.training.seed + 100_000 and state.nodes["0.c"].seed is None
+    assert other.role == NodeRole.CONTINUATION and other.env_steps > 0
+    assert "best of 2 continuations" in root.verdict_reason
     kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
     assert root.k == 2 and len(kids) == 2  # a split was proposed
     assert root.split is False and root.split_verdict == Verdict.UNDONE
@@ -271,7 +301,9 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     assert cont.members == root.members
     assert cont.env_steps >= 2 * budget - spent  # the children's unspent steps
     assert cont.env_steps < 2 * budget  # ... and no more than a step of training over
-    assert outcome.env_steps == root.env_steps + spent + cont.env_steps
+    loser = state.nodes[({"0.c", "0.c2"} - {cont.node_id}).pop()]
+    assert loser.env_steps < budget  # judged, not trained on
+    assert outcome.env_steps == root.env_steps + spent + cont.env_steps + loser.env_steps
     composite = CompositePolicy.load(run_dir)
     contexts = TreeStore(run_dir).read_contexts()
     assert set(composite.router.route_set(contexts).tolist()) == {"0"}

@@ -67,8 +67,7 @@ def job_summary(job: JobConfig) -> str:
     if tree.prune:
         lines.append(
             f"judgement  against the "
-            f"{'continued parent' if tree.judge_against == 'continued' else 'parent as it stands'}"
-            f" after {tree.judge_at:g} of "
+            f"{_alternative(tree.judge_against, tree.continuations)} after {tree.judge_at:g} of "
             f"each child's budget, children kept when {tree.keep_child}, undo {tree.undo}, "
             f"net gain by its {tree.net_gain_test}, children start from {tree.init}"
         )
@@ -90,3 +89,10 @@ def job_summary(job: JobConfig) -> str:
         where, project = track.uri or "its default", track.project or job.name
         lines.append(f"tracking   {track.logger} ({where}), project {project}")
     return "\n".join(lines)
+
+
+def _alternative(judge_against: str, continuations: int) -> str:
+    """What a split is judged against, in words."""
+    if judge_against != "continued":
+        return "parent as it stands"
+    return "continued parent" if continuations == 1 else f"best of {continuations} continuations"

@@ -30,6 +30,10 @@ def check_tree(job: JobConfig) -> None:
 def check_judgement(job: JobConfig) -> None:
     """The settings of a split's judgement need ``tree.prune`` (they say how it judges)."""
     tree = job.tree
+    if tree.continuations > 1 and tree.judge_against != "continued":
+        raise ConfigError(
+            "tree.continuations", tree.continuations, "needs tree.judge_against: continued"
+        )
     if tree.prune:
         return
     for name in ("judge_against", "judge_at", "undo", "net_gain_test", "keep_child"):

@@ -76,6 +76,12 @@ class TreeConfig(StrictSection):
     trained on, on all its contexts, for as many env steps as its children spent by then
     (its continuation). Under "continued" the contexts of undone children go to the
     continuation, which trains on them with the undone children's unspent budget."""
+    continuations: int = Field(default=1, ge=1, le=4)
+    """How many continuations a split trains (``judge_against: continued``), each from the
+    parent's algorithm with its own training seed and the same env steps: the children are
+    judged against the best of them on the children's episodes (which then acts for any
+    undone contexts), so a split pays only when it beats what retraining the parent with
+    other luck gives, not one retraining's luck (their spread is recorded per split)."""
     judge_at: float = Field(default=1.0, gt=0, le=1)
     """Share of a child's budget after which its split is judged (``prune``): 1 judges after
     the full budget; below 1 (early judgement), children train this share, are judged,

@@ -161,8 +161,9 @@ class Algorithm1:
         for child in kids:
             self.state.nodes[child.node_id] = child
         if self.job.tree.prune and self.job.tree.judge_against == "continued":
-            alternative = continuation(self.job, node, kids)
-            self.state.nodes[alternative.node_id] = alternative
+            for index in range(1, self.job.tree.continuations + 1):
+                alternative = continuation(self.job, node, kids, index=index)
+                self.state.nodes[alternative.node_id] = alternative
 
     # ---------------------------------------------------------------- the executor's side
 
@@ -255,11 +256,18 @@ def children(
     return kids
 
 
-def continuation(job: JobConfig, node: NodeRecord, kids: list[NodeRecord]) -> NodeRecord:
+CONTINUATION_SEED_STRIDE = 100_000
+"""Continuation ``i`` of a split trains with ``training.seed + (i - 1) * stride``."""
+
+
+def continuation(
+    job: JobConfig, node: NodeRecord, kids: list[NodeRecord], *, index: int = 1
+) -> NodeRecord:
     """The compute-matched alternative of a split: ``node``'s algorithm restored and trained
-    on, on all its contexts, for the env steps its children train before their judgement."""
+    on, on all its contexts, for the env steps its children train before their judgement
+    (the ``index``-th of ``tree.continuations``, with its own training seed after the first)."""
     return NodeRecord(
-        node_id=continuation_id(node.node_id),
+        node_id=continuation_id(node.node_id, index),
         parent_id=node.node_id,
         depth=node.depth + 1,
         algorithm=node.algorithm,
@@ -269,4 +277,5 @@ def continuation(job: JobConfig, node: NodeRecord, kids: list[NodeRecord]) -> No
         split=False,
         start_steps=node.start_steps + node.env_steps,
         target_steps=sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids),
+        seed=None if index == 1 else job.training.seed + (index - 1) * CONTINUATION_SEED_STRIDE,
     )

@@ -119,6 +119,15 @@ class NodeRecord:
     continuation restores its parent's whole algorithm)."""
     judged_steps: int | None = None
     """This node's env steps when the split that made it was judged."""
+    seed: int | None = None
+    """The training seed of this node's trial when not ``training.seed`` (a split's second
+    and later continuations, each with its own luck)."""
+    judged_against: str | None = None
+    """The node this node's split was judged against: itself as it stands, or the best of
+    its continuations on the children's episodes."""
+    continuation_spread: float | None = None
+    """Under ``tree.continuations`` > 1: the best continuation's return on the children's
+    episodes (size-weighted) minus the worst's, what retraining alone moved."""
     acts_with: str | None = None
     """A leaf whose contexts went back to its parent: the node whose policy acts for them
     (the parent's continuation; partial or whole undo of a split)."""
@@ -173,9 +182,9 @@ class NodeRecord:
         return text
 
 
-def continuation_id(node_id: str) -> str:
-    """The id of a node's continuation."""
-    return f"{node_id}.c"
+def continuation_id(node_id: str, index: int = 1) -> str:
+    """The id of a node's continuation number ``index`` (the first is ``<id>.c``)."""
+    return f"{node_id}.c" if index == 1 else f"{node_id}.c{index}"
 
 
 _ARROW_TYPES: dict[Any, pa.DataType] = {

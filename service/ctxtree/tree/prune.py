@@ -4,11 +4,14 @@ on the child's own contexts, and a split that does not pay is undone.
 
 The alternative (``tree.judge_against``) is the parent's policy as it stands, or, compute-
 matched, the parent *continued*: its whole algorithm trained on, on all its contexts, for
-as many env steps as its children spent by then (a node of role ``continuation``). The
-comparison is the paired protocol's: a seeded episode set on the child's contexts
-(stratified by true group when declared), played by both policies with the same context and
-initial-state seed, tested with a two-sided paired t-test. A child *beats* the alternative
-when its mean return is higher with p < ``tree.prune_alpha``.
+as many env steps as its children spent by then (a node of role ``continuation``); with
+``tree.continuations`` > 1, several, each with its own training seed, and the alternative is
+the best of them on the children's episodes (:func:`best_alternative`: a split must beat
+retraining's luck, not one draw of it; the pick on the same episodes only makes the test
+stricter). The comparison is the paired protocol's: a seeded episode set on the child's
+contexts (stratified by true group when declared), played by both policies with the same
+context and initial-state seed, tested with a two-sided paired t-test. A child *beats* the
+alternative when its mean return is higher with p < ``tree.prune_alpha``.
 
 The verdict (:func:`judge_split`, pure): under ``undo: whole`` the split pays when some
 child is better than the alternative (``tree.keep_child``: it beats it with p <
@@ -31,8 +34,8 @@ other trials go on.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -48,18 +51,35 @@ from ctxtree.tree.store import TreeState
 from ctxtree.tree.trial import node_budget
 
 
+class Alternative(NamedTuple):
+    """A policy a split's children are judged against: the parent, or one continuation."""
+
+    node_id: str
+    checkpoint: str
+
+
 @dataclass(frozen=True)
 class ChildTest:
-    """One child against its alternative: both checkpoints and the child's episode set."""
+    """One child against its alternatives: the checkpoints and the child's episode set."""
 
     child_id: str
     child_checkpoint: str
-    alternative_checkpoint: str
+    alternatives: tuple[Alternative, ...]
     family: str
     max_episode_steps: int | None
     contexts: dict
     """The child's contexts as a :class:`ContextSet` payload."""
     episodes: list[Episode]
+    seed: int
+
+
+@dataclass(frozen=True)
+class ChildRuns:
+    """The returns of a child and of each alternative on the child's episode set."""
+
+    child: np.ndarray
+    alternatives: dict[str, np.ndarray]
+    """Alternative node id -> its returns, episode by episode as the child's."""
     seed: int
 
 
@@ -72,8 +92,8 @@ class ChildResult:
     """Per episode, the child's return minus the alternative's."""
 
 
-def compare_with_alternative(test: ChildTest) -> ChildResult:
-    """Child minus alternative return on the child's episode set (runs in a Ray task)."""
+def play_child_test(test: ChildTest) -> ChildRuns:
+    """The child's and each alternative's returns on the child's episode set (a Ray task)."""
     import torch
 
     torch.set_num_threads(1)
@@ -81,12 +101,48 @@ def compare_with_alternative(test: ChildTest) -> ChildResult:
     envs = episode_envs(
         family=test.family, contexts=contexts, max_episode_steps=test.max_episode_steps
     )
-    child = run_episodes(GreedyPolicy.load(test.child_checkpoint).act, envs, test.episodes)
-    other = run_episodes(GreedyPolicy.load(test.alternative_checkpoint).act, envs, test.episodes)
-    return ChildResult(
-        comparison=paired_comparison(child, other, seed=test.seed),
-        differences=np.asarray(child, dtype=np.float64) - np.asarray(other, dtype=np.float64),
+
+    def returns(checkpoint: str) -> np.ndarray:
+        act = GreedyPolicy.load(checkpoint).act
+        return np.asarray(run_episodes(act, envs, test.episodes), dtype=np.float64)
+
+    return ChildRuns(
+        child=returns(test.child_checkpoint),
+        alternatives={a.node_id: returns(a.checkpoint) for a in test.alternatives},
+        seed=test.seed,
     )
+
+
+def child_result(runs: ChildRuns, alternative: str) -> ChildResult:
+    """The child minus one of its alternatives, paired by episode."""
+    child, other = runs.child, runs.alternatives[alternative]
+    return ChildResult(
+        comparison=paired_comparison(child.tolist(), other.tolist(), seed=runs.seed),
+        differences=child - other,
+    )
+
+
+class AlternativeChoice(NamedTuple):
+    """Which alternative a split is judged against, and how far apart the candidates were."""
+
+    node_id: str
+    spread: float | None
+    """Best minus worst candidate's size-weighted mean return (None: one candidate)."""
+
+
+def best_alternative(kids: list[NodeRecord], runs: dict[str, ChildRuns]) -> AlternativeChoice:
+    """The alternative with the highest return on the children's episodes, each child's
+    mean weighted by its contexts: what the split must beat (``tree.continuations``)."""
+    total = sum(k.n_contexts for k in kids)
+    candidates = runs[kids[0].node_id].alternatives
+    score = {
+        alt: sum(k.n_contexts * float(runs[k.node_id].alternatives[alt].mean()) for k in kids)
+        / total
+        for alt in candidates
+    }
+    best = max(score, key=lambda alt: score[alt])
+    spread = max(score.values()) - min(score.values()) if len(score) > 1 else None
+    return AlternativeChoice(best, spread)
 
 
 def beats_parent(result: PairedComparison, alpha: float) -> bool:
@@ -176,11 +232,11 @@ def _alternative(tree: TreeConfig) -> str:
 
 @dataclass(frozen=True)
 class Judgement:
-    """The comparisons of one split's children with their alternative, as Ray tasks."""
+    """The episodes of one split's children and their alternatives, as Ray tasks."""
 
     parent_id: str
     comparisons: dict[str, Any]
-    """child id -> the Ray object ref of its :class:`ChildResult`."""
+    """child id -> the Ray object ref of its :class:`ChildRuns`."""
 
     def ready(self) -> bool:
         """Every comparison has finished (never blocks)."""
@@ -194,20 +250,22 @@ class Judgement:
 def start_judgement(
     job: JobConfig, contexts: ContextSet, parent: NodeRecord, state: TreeState
 ) -> Judgement:
-    """Start comparing each child of ``parent`` with its alternative (a Ray task per child).
+    """Start comparing each child of ``parent`` with its alternatives (a Ray task per child).
 
     The tasks reserve no CPU: judging is the driver's work, like embedding and clustering,
     and runs beside the trials; with a CPU each it could wait for good behind the one ended
     trial's process that Tune keeps for the next trial (``reuse_actors``).
     """
-    task = on_this_node(compare_with_alternative, num_cpus=0)
-    other = alternative_of(parent, state).trained_checkpoint()
-    tests = [_child_test(job, contexts, c, other) for c in state.children(parent.node_id)]
+    task = on_this_node(play_child_test, num_cpus=0)
+    candidates = state.continuations(parent.node_id) or [parent]
+    others = tuple(Alternative(n.node_id, n.trained_checkpoint()) for n in candidates)
+    tests = [_child_test(job, contexts, c, others) for c in state.children(parent.node_id)]
     return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
 
 
 def alternative_of(parent: NodeRecord, state: TreeState) -> NodeRecord:
-    """The node a split's children are judged against: the parent's continuation, if any."""
+    """The node a split's children are judged against: its continuation (the best of them
+    once judged), if any."""
     return state.continuation(parent.node_id) or parent
 
 
@@ -216,13 +274,23 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     import ray
 
     refs = judgement.comparisons
-    results = dict(zip(refs, ray.get(list(refs.values())), strict=True))
+    runs = dict(zip(refs, ray.get(list(refs.values())), strict=True))
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
+    choice = best_alternative(kids, runs)
+    parent.judged_against, parent.continuation_spread = choice.node_id, choice.spread
+    results = {k.node_id: child_result(runs[k.node_id], choice.node_id) for k in kids}
     for kid in kids:
         _record(kid, results[kid.node_id].comparison)
     seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
     verdict = judge_split(kids, results, job.tree, seed=seed)
+    if choice.spread is not None:
+        verdict = replace(
+            verdict,
+            reason=f"{verdict.reason}; against {choice.node_id}, the best of "
+            f"{len(runs[kids[0].node_id].alternatives)} continuations (spread "
+            f"{choice.spread:.3g})",
+        )
     apply_verdict(job, state, parent, verdict)
     return verdict
 
@@ -278,14 +346,14 @@ def _continue(
 
 
 def _child_test(
-    job: JobConfig, contexts: ContextSet, child: NodeRecord, alternative: str
+    job: JobConfig, contexts: ContextSet, child: NodeRecord, alternatives: tuple[Alternative, ...]
 ) -> ChildTest:
     members = contexts.subset(child.members)
     seed = zlib.crc32(f"{job.training.seed}/{child.node_id}".encode())
     return ChildTest(
         child_id=child.node_id,
         child_checkpoint=child.trained_checkpoint(),
-        alternative_checkpoint=alternative,
+        alternatives=alternatives,
         family=job.env.family,
         max_episode_steps=job.env.max_episode_steps,
         contexts=members.to_payload(),

@@ -57,16 +57,16 @@ def tree_finished(state: TreeState, *, prune: bool) -> bool:
 
 
 def _awaits_judgement(parent: NodeRecord, state: TreeState) -> bool:
-    """A split whose children (and continuation, if any) are trained for their judgement,
+    """A split whose children (and continuations, if any) are trained for their judgement,
     and at least one child not compared yet."""
     kids = state.children(parent.node_id)
-    continuation = state.continuation(parent.node_id)
+    continuations = state.continuations(parent.node_id)
     return bool(
         parent.split
         and kids
         and all(k.status == NodeStatus.DONE for k in kids)
         and any(k.vs_parent is None for k in kids)
-        and (continuation is None or continuation.status == NodeStatus.DONE)
+        and all(c.status == NodeStatus.DONE for c in continuations)
     )
 
 

@@ -108,8 +108,19 @@ class TreeState:
         return [n for n in self.tree_nodes() if not self.children(n.node_id)]
 
     def continuation(self, node_id: str) -> NodeRecord | None:
-        """The continuation of a node (its split's compute-matched alternative), if any."""
+        """The continuation of a node (its split's compute-matched alternative), if any: the
+        one its split was judged against, else the first."""
+        node = self.nodes.get(node_id)
+        judged = node.judged_against if node is not None else None
+        if judged is not None and judged != node_id:
+            return self.nodes[judged]
         return self.nodes.get(continuation_id(node_id))
+
+    def continuations(self, node_id: str) -> list[NodeRecord]:
+        """Every continuation of a node (``tree.continuations``), the first first."""
+        nodes = self.nodes.values()
+        ours = [n for n in nodes if n.parent_id == node_id and n.role == NodeRole.CONTINUATION]
+        return sorted(ours, key=lambda n: n.node_id)
 
     def acting_checkpoint(self, node: NodeRecord) -> str:
         """The checkpoint whose policy acts for a leaf's contexts: its own, or that of the

@@ -69,6 +69,8 @@ class TrialPlan:
     """The restored checkpoint is this node's own: its training curve goes on."""
     stop_return: float | None = None
     """Stop early once the smoothed training return reaches this."""
+    seed: int | None = None
+    """The trial's training seed; None: ``training.seed``."""
 
 
 def node_budget(job: JobConfig, n_contexts: int | None = None) -> int:
@@ -132,6 +134,7 @@ def node_plan(job: JobConfig, node: NodeRecord, state: TreeState) -> TrialPlan:
         restore_from=restore,
         own_curve=node.checkpoint is not None,
         stop_return=job.tree.stop_return,
+        seed=node.seed,
     )
 
 
@@ -287,7 +290,10 @@ def train_node(
         "budget_env_steps": plan.env_steps,
     }
     algo = build_algorithm_config(
-        job=job, contexts=contexts.subset(list(plan.context_ids)), architecture=plan.architecture
+        job=job,
+        contexts=contexts.subset(list(plan.context_ids)),
+        architecture=plan.architecture,
+        seed=plan.seed,
     ).build_algo()
     curve: list[dict[str, float]] = []
     try:
