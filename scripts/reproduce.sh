@@ -19,6 +19,10 @@
 # 5. With POOLED=1, each job also as <job>-pooled: the earned tree whose children stay when
 #    their mean is ahead of the continued parent (tree.keep_child=ahead), so that a split
 #    pays on the pooled net gain's interval alone (EARNED_METHODS as in step 4).
+# 6. With SPREAD=1, each job also as <job>-spread: the pooled tree judged against the better
+#    of two continuations (other training seeds), its net gain's interval above their spread
+#    (tree.continuations=2, tree.noise_margin=spread: a gain no larger than retraining's luck
+#    is not taken for one).
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500 and asset
 # allocation; transformation-acrobot (degenerate) and the 200-step CartPoles (saturated) stay
@@ -59,6 +63,7 @@ declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [as
 EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
              --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
 POOLED_TREE=("${EARNED_TREE[@]}" --set tree.keep_child=ahead)
+SPREAD_TREE=("${POOLED_TREE[@]}" --set tree.continuations=2 --set tree.noise_margin=spread)
 EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
                 --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
@@ -189,6 +194,10 @@ for job in "${@:-${ORDER[@]}}"; do
   fi
   if [[ -n ${POOLED:-} ]]; then
     run_unless_finished "$job-pooled" "jobs/$job.yaml" "${args[@]}" "${POOLED_TREE[@]}" \
+      "${EARNED_METHODS[@]}"
+  fi
+  if [[ -n ${SPREAD:-} ]]; then
+    run_unless_finished "$job-spread" "jobs/$job.yaml" "${args[@]}" "${SPREAD_TREE[@]}" \
       "${EARNED_METHODS[@]}"
   fi
 done

@@ -54,6 +54,10 @@ CASES = {
         _set(_pend(), ["tree"], {"continuations": 2}),
         "tree.continuations = 2: needs tree.judge_against: continued",
     ),
+    "a noise margin without a spread": (
+        _set(_pend(), ["tree"], {"judge_against": "continued", "noise_margin": "spread"}),
+        "tree.noise_margin = 'spread': needs tree.continuations >= 2",
+    ),
     "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
     "unknown feature param": (
         _set(_pend(), ["contexts", "features", 0, "name"], "gee"),
@@ -188,6 +192,7 @@ FIELD_CASES: dict[tuple, list] = {
     ("tree", "rule"): ["magic", 1],
     ("tree", "keep_child"): ["pooled", True],
     ("tree", "continuations"): [0, 5, True],
+    ("tree", "noise_margin"): ["sd", 1],
     ("clustering", "k"): [1, 65, True],
     ("clustering", "n_init"): [0, 1001],
     ("clustering", "silhouette_sample"): [99],

@@ -45,7 +45,7 @@ PAPER_VERDICT = {"undo": "whole", "keep_child": "significant", "net_gain_test": 
 """The paper tree's verdict rule (today's defaults, pinned: the tests read as that rule)."""
 
 
-def _verdict(*children: tuple[float, int, float], **tree):
+def _verdict(*children: tuple[float, int, float], margin: float = 0.0, **tree):
     """The verdict on a split whose children are (child - alternative, contexts, p), by the
     paper tree's rule unless ``tree`` says otherwise; each child's episodes are 100
     differences of that mean and a spread that matches p."""
@@ -61,7 +61,7 @@ def _verdict(*children: tuple[float, int, float], **tree):
         diffs = d + noise * abs(d) / z * 10  # se = sd / 10
         results[k.node_id] = ChildResult(PairedComparison(d, p, d - 1, d + 1), diffs)
     config = TreeConfig(**(PAPER_VERDICT | tree))
-    return judge_split(kids, results, config)
+    return judge_split(kids, results, config, margin=margin)
 
 
 def test_a_split_pays_only_when_a_child_beats_the_parent_and_the_children_gain_in_total():
@@ -114,6 +114,21 @@ def test_children_ahead_pay_together_when_their_pooled_gain_is_significant():
     assert not noise.pays and "do not gain" in noise.reason
     behind = _verdict((-1.0, 100, 0.6), (-0.5, 100, 0.8), **earned, keep_child="ahead")
     assert not behind.pays and "no child beat the parent (best" in behind.reason
+
+
+def test_a_gain_within_the_continuations_spread_does_not_pay():
+    """The no-structure Pendulum (children +55.2 and +22.5 against the better of two
+    continuations, 84 and 116 contexts, whose spread was 33.9): the net gain's interval is
+    above 0, so the split pays without a margin, but its lower bound is not above what
+    retraining alone moved; a gain well beyond the spread still pays."""
+    children = ((55.2, 84, 8e-4), (22.5, 116, 1.6e-3))
+    earned = {"undo": "partial", "net_gain_test": "interval", "keep_child": "ahead"}
+    assert _verdict(*children, **earned).kept == ("0.0", "0.1")
+    verdict = _verdict(*children, **earned, margin=33.9)
+    assert not verdict.pays and verdict.net_gain.ci_low < 33.9 < verdict.net_gain.ci_high
+    assert "beyond the continuations' spread 33.9" in verdict.reason
+    strong = ((155.2, 84, 1e-8), (122.5, 116, 1e-8))
+    assert _verdict(*strong, **earned, margin=33.9).kept == ("0.0", "0.1")
 
 
 def test_children_are_judged_against_the_best_continuation_on_their_contexts():
@@ -340,3 +355,36 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
     assert all(k.env_steps <= 0.25 * 40_000 + 4000 for k in kids)  # stopped at a quarter
     assert root.acts_with == "0.c" and outcome.leaves == 1
     assert state.nodes["0.c"].env_steps >= sum(40_000 - k.env_steps for k in kids)
+
+
+def test_no_structure_two_continuations_show_the_gain_is_retraining_luck(ray_local, tmp_path):
+    """The no-structure Pendulum at its own budget under the earned tree (children continued
+    from the root, judged at half their budget, pooled net gain by its interval): the
+    children's net gain over the better of two continuations is significant (the split pays
+    without a margin), but the two continuations, the same start and env steps with other
+    seeds, differ by about as much; with the spread as the margin the split is undone, and
+    the better continuation serves every context."""
+    data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
+    data["tree"] |= {
+        "init": "continue",
+        "judge_against": "continued",
+        "judge_at": 0.5,
+        "undo": "partial",
+        "net_gain_test": "interval",
+        "keep_child": "ahead",
+        "continuations": 2,
+        "noise_margin": "spread",
+    }
+    run_dir = str(tmp_path / "luck")
+    outcome = run_job(parse_job(data), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root = state.nodes["0"]
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    assert root.k is not None and len(kids) == root.k >= 2  # a split was proposed ...
+    assert root.split is False and all(k.status == NodeStatus.PRUNED for k in kids)  # undone
+    assert root.net_gain_low > 0  # ... though its interval alone would have kept it
+    assert root.continuation_spread >= root.net_gain_low
+    assert "beyond the continuations' spread" in root.verdict_reason
+    assert root.acts_with == root.judged_against and outcome.leaves == 1
+    routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
+    assert np.all(routes == "0")

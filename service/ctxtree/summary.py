@@ -69,7 +69,9 @@ def job_summary(job: JobConfig) -> str:
             f"judgement  against the "
             f"{_alternative(tree.judge_against, tree.continuations)} after {tree.judge_at:g} of "
             f"each child's budget, children kept when {tree.keep_child}, undo {tree.undo}, "
-            f"net gain by its {tree.net_gain_test}, children start from {tree.init}"
+            f"net gain by its {tree.net_gain_test}"
+            + (" above the continuations' spread" if tree.noise_margin == "spread" else "")
+            + f", children start from {tree.init}"
         )
     lines += hyperparameter_lines(job)
     if job.experiment is not None:

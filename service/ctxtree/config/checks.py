@@ -34,6 +34,10 @@ def check_judgement(job: JobConfig) -> None:
         raise ConfigError(
             "tree.continuations", tree.continuations, "needs tree.judge_against: continued"
         )
+    if tree.noise_margin == "spread" and tree.continuations < 2:
+        raise ConfigError(
+            "tree.noise_margin", tree.noise_margin, "needs tree.continuations >= 2 (a spread)"
+        )
     if tree.prune:
         return
     for name in ("judge_against", "judge_at", "undo", "net_gain_test", "keep_child"):

@@ -100,6 +100,11 @@ class TreeConfig(StrictSection):
     """How the split's net gain must be above 0: its point estimate (the earlier rule) or
     the lower bound of its 95% interval (stratified paired bootstrap over the children's
     episodes)."""
+    noise_margin: Literal["none", "spread"] = "none"
+    """What the net gain must also exceed (``prune``): nothing, or "spread", the spread of
+    the split's continuations (best minus worst, ``continuations`` >= 2): a gain no larger
+    than what retraining alone moved is not taken for one (the test's bound, point or
+    interval, must be above it)."""
     prune_episodes: int = Field(default=100, ge=10, le=MAX_BATCH)
     """Paired episodes per child in that comparison (stratified by true group)."""
     prune_alpha: float = Field(default=0.05, gt=0, lt=1)

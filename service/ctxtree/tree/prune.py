@@ -16,11 +16,12 @@ alternative when its mean return is higher with p < ``tree.prune_alpha``.
 The verdict (:func:`judge_split`, pure): under ``undo: whole`` the split pays when some
 child is better than the alternative (``tree.keep_child``: it beats it with p <
 ``prune_alpha``, or its mean is ahead) and the net gain (the children's differences
-weighted by their share of the contexts) is above 0, by its point estimate or by the lower
-bound of its stratified bootstrap interval (``tree.net_gain_test``); under ``undo:
-partial`` only the children that are better are kept, the others count 0 in the net gain
-and their contexts go back to the alternative (their leaf ``acts_with`` it). A split that does not
-pay is undone whole: its children are kept in the store as ``pruned`` with their numbers
+weighted by their share of the contexts) is above 0 (above the continuations' spread under
+``tree.noise_margin: spread``), by its point estimate or by the lower bound of its
+stratified bootstrap interval (``tree.net_gain_test``); under ``undo: partial`` only the
+children that are better are kept, the others count 0 in the net gain and their contexts go
+back to the alternative (their leaf ``acts_with`` it). A split that does not pay is undone
+whole: its children are kept in the store as ``pruned`` with their numbers
 and the parent is a leaf again (acting with its continuation when there is one).
 
 After the verdict (:func:`finish_judgement`): children judged early that are kept train
@@ -181,9 +182,19 @@ class SplitVerdict:
 
 
 def judge_split(
-    kids: list[NodeRecord], results: dict[str, ChildResult], tree: TreeConfig, *, seed: int = 0
+    kids: list[NodeRecord],
+    results: dict[str, ChildResult],
+    tree: TreeConfig,
+    *,
+    seed: int = 0,
+    margin: float = 0.0,
 ) -> SplitVerdict:
-    """The verdict on one split from its children's comparisons (see the module doc)."""
+    """The verdict on one split from its children's comparisons (see the module doc).
+
+    Args:
+        margin: what the net gain's bound must exceed (the continuations' spread under
+            ``tree.noise_margin: spread``; else 0).
+    """
     alpha = tree.prune_alpha
     better = {k.node_id for k in kids if _pays(results[k.node_id].comparison, tree)}
     if tree.undo == "partial":
@@ -206,10 +217,11 @@ def judge_split(
             f"no child beat the {_alternative(tree)}{how} (best {best.node_id}: "
             f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
         )
-    elif bound <= 0:
+    elif bound <= margin:
         kept = []
+        beyond = f" beyond the continuations' spread {margin:.3g}" if margin else ""
         reason = (
-            f"the children do not gain on this node's contexts (net "
+            f"the children do not gain on this node's contexts{beyond} (net "
             f"{gain.mean_difference:+.3g} [{gain.ci_low:+.3g}, {gain.ci_high:+.3g}])"
         )
     else:
@@ -283,7 +295,8 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     for kid in kids:
         _record(kid, results[kid.node_id].comparison)
     seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
-    verdict = judge_split(kids, results, job.tree, seed=seed)
+    margin = choice.spread if job.tree.noise_margin == "spread" else None
+    verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin or 0.0)
     if choice.spread is not None:
         verdict = replace(
             verdict,
