@@ -59,7 +59,8 @@ def _wins_losses(cells: pd.DataFrame | None, algo: str, method: str) -> str:
 
 
 def _undone(job_dir: Path, algo: str) -> str:
-    """Env steps of children judged and undone, over all the tree's, summed over seeds."""
+    """Env steps of children judged and undone (and of spare continuations), over all the
+    tree's, summed over seeds."""
     path = job_dir / "tree_spend.csv"
     if not path.exists():
         return "-"
@@ -68,7 +69,11 @@ def _undone(job_dir: Path, algo: str) -> str:
     if spend.empty or spend["tree_env_steps"].sum() == 0:
         return "-"
     share = spend["undone_env_steps"].sum() / spend["tree_env_steps"].sum()
-    return f"{spend['undone_env_steps'].sum():,} ({share:.0%})"
+    text = f"{spend['undone_env_steps'].sum():,} ({share:.0%})"
+    spare = spend.get("spare_continuation_env_steps", pd.Series(dtype=int)).sum()
+    if spare:  # the continuations a split was not judged against (tree.continuations > 1)
+        text += f" + {spare:,} ({spare / spend['tree_env_steps'].sum():.0%}) spare continuations"
+    return text
 
 
 def _row(job_dir: Path, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFrame | None) -> str:

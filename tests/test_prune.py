@@ -10,6 +10,7 @@ from scipy import stats
 
 from ctxtree.config import JobConfig
 from ctxtree.config.tree import TreeConfig
+from ctxtree.experiments.prune_text import prune_summary, spend_row
 from ctxtree.job import load_job, parse_job
 from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
@@ -319,6 +320,8 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     loser = state.nodes[({"0.c", "0.c2"} - {cont.node_id}).pop()]
     assert loser.env_steps < budget  # judged, not trained on
     assert outcome.env_steps == root.env_steps + spent + cont.env_steps + loser.env_steps
+    assert spend_row(state)["spare_continuation_env_steps"] == loser.env_steps
+    assert f"against {cont.node_id}, the best continuation" in prune_summary(state)
     composite = CompositePolicy.load(run_dir)
     contexts = TreeStore(run_dir).read_contexts()
     assert set(composite.router.route_set(contexts).tolist()) == {"0"}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ctxtree.experiments.markdown import md_table
-from ctxtree.tree.node import NodeRecord, NodeStatus
+from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.prune import net_gain
 from ctxtree.tree.store import TreeState
 
@@ -63,19 +63,34 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
     parent = state.nodes[parent_id]
     if parent.net_gain is None:  # judged before the net gain was stored
         return f"{parent_id}: {net_gain([n for n in judged if n.parent_id == parent_id]):+,.3g}"
+    luck = ""
+    if parent.continuation_spread is not None:
+        luck = (
+            f" against {parent.judged_against}, the best continuation (spread "
+            f"{parent.continuation_spread:,.3g})"
+        )
     return (
         f"{parent_id}: {parent.net_gain:+,.3g} [{parent.net_gain_low:+,.3g}, "
-        f"{parent.net_gain_high:+,.3g}]"
+        f"{parent.net_gain_high:+,.3g}]{luck}"
     )
 
 
 def spend_row(state: TreeState) -> dict[str, int]:
-    """What a tree spent, and how much of it went to children judged and then undone."""
+    """What a tree spent, how much of it went to children judged and then undone, and to
+    continuations the split was not judged against (the spare ones of ``tree.continuations``)."""
     judged = [n for n in state.nodes.values() if n.vs_parent is not None]
     undone = [n for n in judged if _fate(n) != "kept"]
+    spare = [  # continuations a split was not judged against (tree.continuations > 1)
+        n
+        for n in state.nodes.values()
+        if n.role == NodeRole.CONTINUATION
+        and n.parent_id
+        and state.nodes[n.parent_id].judged_against not in (None, n.node_id)
+    ]
     return {
         "tree_env_steps": sum(n.env_steps for n in state.nodes.values()),
         "undone_env_steps": sum(n.env_steps for n in undone),
+        "spare_continuation_env_steps": sum(n.env_steps for n in spare),
         "judged_children": len(judged),
         "undone_children": len(undone),
     }
