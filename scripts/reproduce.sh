@@ -34,10 +34,11 @@
 # with `scripts/reproduce.sh --save` at any time (before a session stops); a checkout without
 # runs/results/<job> starts from them (scripts/run_tables.py), training only unfinished cells.
 # A job whose RUN.md records exit status 0 is skipped (its report is final); FORCE=1 reruns it.
-# `scripts/reproduce.sh --reports` rebuilds every saved job's report from its tables (after a
-# change to the report; RUN.md is kept).
-# Usage: scripts/reproduce.sh [JOB ...] | --save | --reports   (default: all; docs/results/<job>/
-# gets the report, the exact command and the wall time; runs/results/ keeps the checkpoints)
+# `scripts/reproduce.sh --reports [JOB ...]` rebuilds saved jobs' reports (default: all) from
+# their tables (after a change to the report; RUN.md is kept).
+# Usage: scripts/reproduce.sh [JOB ...] | --save | --reports [JOB ...]   (default: all;
+# docs/results/<job>/ gets the report, the exact command and the wall time; runs/results/
+# keeps the checkpoints)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 RAY_USAGE_STATS_ENABLED=0 PYTHONUNBUFFERED=1
@@ -102,8 +103,11 @@ if [[ ${1:-} == --save ]]; then
   done
   exit 0
 fi
-if [[ ${1:-} == --reports ]]; then  # every saved job's report again from its tables, no training
-  for dir in docs/results/*/run/; do
+if [[ ${1:-} == --reports ]]; then  # saved jobs' reports again from their tables, no training
+  shift
+  dirs=(docs/results/*/run/)
+  if (($#)); then dirs=(); for job in "$@"; do dirs+=("docs/results/$job/run/"); done; fi
+  for dir in "${dirs[@]}"; do
     out=${dir%/run/}
     grep -q "^exit status 0" "$out/RUN.md" 2>/dev/null || continue  # unfinished: no report yet
     tmp=$(mktemp -d)
