@@ -329,6 +329,18 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     assert "continuation of 0" in render_tree(run_dir)
 
 
+def _undone_split(data: dict, run_dir: str):
+    """Run the job ``data`` and check that its root's split was proposed, then undone;
+    returns the run's outcome, its stored tree and the root's (pruned) children."""
+    outcome = run_job(parse_job(data), run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root = state.nodes["0"]
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    assert root.k is not None and len(kids) == root.k >= 2  # a split was proposed ...
+    assert root.split is False and all(k.status == NodeStatus.PRUNED for k in kids)  # undone
+    return outcome, state, kids
+
+
 def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_the_split(
     ray_local, tmp_path
 ):
@@ -348,13 +360,8 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
         "undo": "partial",
         "net_gain_test": "interval",
     }
-    run_dir = str(tmp_path / "learning")
-    outcome = run_job(parse_job(data), run_dir)
-    state = TreeStore(run_dir).read_tree()
+    outcome, state, kids = _undone_split(data, str(tmp_path / "learning"))
     root = state.nodes["0"]
-    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
-    assert root.k is not None and len(kids) == root.k >= 2  # a split was proposed ...
-    assert root.split is False and all(k.status == NodeStatus.PRUNED for k in kids)  # undone
     assert all(k.env_steps <= 0.25 * 40_000 + 4000 for k in kids)  # stopped at a quarter
     assert root.acts_with == "0.c" and outcome.leaves == 1
     assert state.nodes["0.c"].env_steps >= sum(40_000 - k.env_steps for k in kids)
@@ -379,12 +386,8 @@ def test_no_structure_two_continuations_show_the_gain_is_retraining_luck(ray_loc
         "noise_margin": "spread",
     }
     run_dir = str(tmp_path / "luck")
-    outcome = run_job(parse_job(data), run_dir)
-    state = TreeStore(run_dir).read_tree()
+    outcome, state, _ = _undone_split(data, run_dir)
     root = state.nodes["0"]
-    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
-    assert root.k is not None and len(kids) == root.k >= 2  # a split was proposed ...
-    assert root.split is False and all(k.status == NodeStatus.PRUNED for k in kids)  # undone
     assert root.net_gain_low > 0  # ... though its interval alone would have kept it
     assert root.continuation_spread >= root.net_gain_low
     assert "beyond the continuations' spread" in root.verdict_reason

@@ -295,8 +295,8 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     for kid in kids:
         _record(kid, results[kid.node_id].comparison)
     seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
-    margin = choice.spread if job.tree.noise_margin == "spread" else None
-    verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin or 0.0)
+    margin = (choice.spread or 0.0) if job.tree.noise_margin == "spread" else 0.0
+    verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin)
     if choice.spread is not None:
         verdict = replace(
             verdict,
