@@ -3,8 +3,8 @@ each baseline with the F0 and the F1 critic, 5 training seeds, N = 200 contexts)
 machine, end to end through ``ctxtree run``.
 
 Reports the wall time of the whole comparison (training, both protocols on training and
-held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets: < 60 min on 2
-CPUs, and Algorithm 1's env steps <= 2x pi_base's.
+held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets (issue 22):
+<= 30 min on 2 CPUs, and Algorithm 1's env steps <= 2x pi_base's.
 
     python bench/experiment_time.py [--steps N] [--set KEY=VALUE ...] [--repeats 1]
 
@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 JOB = ROOT / "jobs" / "dummy-pendulum.yaml"
 DEFAULTS = ["experiment.seeds=[0,1,2,3,4]", "tree.budget=proportional"]
 PILOT_BUDGET = ROOT / "docs" / "results" / "budgets" / "pendulum"
-TARGET_MIN, TARGET_RATIO = 60.0, 2.0
+TARGET_MIN, TARGET_RATIO = 30.0, 2.0
 SMOKE = [
     "experiment.seeds=[0]",
     "experiment.methods=[base,algo1]",
@@ -88,8 +88,8 @@ def main() -> None:
         "5 seeds, N=200) at a converged budget, 2 CPUs",
         value=round(minutes, 2),
         unit="min",
-        target=f"< {TARGET_MIN:.0f} min and algo1 env steps <= {TARGET_RATIO:.0f}x pi_base",
-        passed=minutes < TARGET_MIN and ratio <= TARGET_RATIO,
+        target=f"<= {TARGET_MIN:.0f} min and algo1 env steps <= {TARGET_RATIO:.0f}x pi_base",
+        passed=minutes <= TARGET_MIN and ratio <= TARGET_RATIO,
         details={
             "overrides": overrides,
             "wall_min": {
