@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from ctxtree.experiments import answer, plots
-from ctxtree.statistics import stratified_bootstrap_iqm
+from ctxtree.statistics import interval_over_seeds, stratified_bootstrap_iqm
 
 HEAD = (
     "| job | alg | seeds | env steps / policy | algo1 | base | base F1 | oracle F1 "
@@ -143,6 +143,58 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     return [*lines, ""]
 
 
+def _algo1(job_dir: Path) -> pd.DataFrame:
+    """Per (algorithm, seed): algo1's value on the paired protocol."""
+    cells = pd.read_csv(job_dir / "cells_train.csv")
+    return cells[cells["method"] == "algo1"].set_index(["algorithm", "seed"])["value"]
+
+
+def _env_steps(job_dir: Path, algo: str) -> float:
+    """algo1's env steps (mean over seeds) in ``job_dir``'s run of ``algo``."""
+    df = pd.read_csv(job_dir / "results_train.csv")
+    return float(df[(df["algorithm"] == algo) & (df["method"] == "algo1")]["env_steps"].iloc[0])
+
+
+def variant_lines(jobs: list[Path]) -> list[str]:
+    """Each tree variant's algo1 against the paper tree's on the same training seeds.
+
+    Not compute-matched (the variants spend different env steps; the table above holds each
+    against its own fair base): it says which tree a user gets more from on one seed's run.
+    """
+    paper = {j.name: j for j in jobs if _variant(j.name)[1] == "paper"}
+    rows = []
+    for job_dir in jobs:
+        setting, variant = _variant(job_dir.name)
+        if variant == "paper" or setting not in paper:
+            continue
+        mine, theirs = _algo1(job_dir), _algo1(paper[setting])
+        for algo in mine.index.get_level_values("algorithm").unique():
+            common = mine.loc[algo].index.intersection(theirs.loc[algo].index)
+            if algo not in theirs.index.get_level_values("algorithm") or common.empty:
+                continue
+            diffs = mine.loc[algo].loc[common] - theirs.loc[algo].loc[common]
+            mean, low, high = interval_over_seeds(diffs.tolist())
+            steps = _env_steps(job_dir, algo) / _env_steps(paper[setting], algo)
+            rows.append(
+                f"| {setting} | {algo} | {variant} | {len(common)} | {mean:,.1f} "
+                f"[{low:,.1f}, {high:,.1f}] | {int((diffs > 0).sum())} / "
+                f"{int((diffs < 0).sum())} | {steps:.2f} |"
+            )
+    if not rows:
+        return []
+    head = [
+        "## Tree variants against the paper's tree, same training seeds",
+        "",
+        "Not compute-matched: the variants spend other env steps (last column). Seeds "
+        "higher / lower count point differences, not tests.",
+        "",
+        "| setting | alg | variant | seeds | variant algo1 - paper algo1 [95% over seeds] "
+        "| seeds higher / lower | algo1 env steps, variant / paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    return [*head, *sorted(rows)]
+
+
 def main(root: Path) -> None:
     lines = [
         "# Results: the paper's seven settings on this machine",
@@ -175,6 +227,7 @@ def main(root: Path) -> None:
         cells = pd.read_csv(cells_csv) if cells_csv.exists() else None
         for algo, g in df.groupby("algorithm", sort=False):
             lines.append(_row(job_dir, algo, g, run.replace("|", "/"), cells))
+    lines += ["", *variant_lines(jobs)]
     out = root / "README.md"
     text = out.read_text() if out.exists() else ""
     notes = text[text.index("<!-- notes -->") :] if "<!-- notes -->" in text else "<!-- notes -->\n"

@@ -1,0 +1,42 @@
+"""scripts/results_index.py: the tree variants' same-seed comparison with the paper's tree."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "scripts"))
+import results_index
+
+
+def _job(root: Path, name: str, algo1: dict[int, float], env_steps: int) -> Path:
+    """A job directory with the two tables ``variant_lines`` reads (algo1 and a base)."""
+    job = root / name
+    job.mkdir()
+    rows = [
+        {"algorithm": "ppo", "seed": s, "method": "algo1", "value": v} for s, v in algo1.items()
+    ]
+    rows += [{"algorithm": "ppo", "seed": s, "method": "base", "value": 0.0} for s in algo1]
+    pd.DataFrame(rows).to_csv(job / "cells_train.csv", index=False)
+    results = [
+        {"algorithm": "ppo", "method": "algo1", "value": 0.0, "env_steps": env_steps},
+        {"algorithm": "ppo", "method": "base", "value": 0.0, "env_steps": 100},
+    ]
+    pd.DataFrame(results).to_csv(job / "results_train.csv", index=False)
+    return job
+
+
+def test_a_variant_is_compared_with_the_paper_tree_on_the_seeds_both_ran(tmp_path):
+    """Seed 2 ran only in the variant: the difference is over seeds 0 and 1, per seed."""
+    paper = _job(tmp_path, "pend", {0: -10.0, 1: -20.0}, env_steps=200)
+    spread = _job(tmp_path, "pend-spread", {0: -4.0, 1: -22.0, 2: 50.0}, env_steps=250)
+    lone = _job(tmp_path, "other-earned", {0: 1.0}, env_steps=100)  # no paper tree: no row
+    lines = results_index.variant_lines([paper, spread, lone])
+    rows = [line for line in lines if line.startswith("| pend")]
+    # per seed +6 and -2: mean 2, t interval over 2 seeds 2 +- 12.706 * 4
+    assert rows == ["| pend | ppo | spread | 2 | 2.0 [-48.8, 52.8] | 1 / 1 | 1.25 |"]
+    assert not [line for line in lines if line.startswith("| other")]
