@@ -143,7 +143,7 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     return [*lines, ""]
 
 
-def _algo1(job_dir: Path) -> pd.DataFrame:
+def _algo1(job_dir: Path) -> pd.Series:
     """Per (algorithm, seed): algo1's value on the paired protocol."""
     cells = pd.read_csv(job_dir / "cells_train.csv")
     return cells[cells["method"] == "algo1"].set_index(["algorithm", "seed"])["value"]
@@ -169,8 +169,10 @@ def variant_lines(jobs: list[Path]) -> list[str]:
             continue
         mine, theirs = _algo1(job_dir), _algo1(paper[setting])
         for algo in mine.index.get_level_values("algorithm").unique():
+            if algo not in theirs.index.get_level_values("algorithm"):
+                continue
             common = mine.loc[algo].index.intersection(theirs.loc[algo].index)
-            if algo not in theirs.index.get_level_values("algorithm") or common.empty:
+            if common.empty:
                 continue
             diffs = mine.loc[algo].loc[common] - theirs.loc[algo].loc[common]
             mean, low, high = interval_over_seeds(diffs.tolist())
