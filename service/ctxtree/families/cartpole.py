@@ -29,7 +29,9 @@ SPEC = FamilySpec(
     training_defaults={
         # PPO at lr 1e-3 (rl-zoo's): 200/200 at 40k, seeds 0/1, where 3e-4 gave 200/187;
         # 512-row minibatches then 1.45x faster at 200.0/200.0/199.7 over seeds 0-2 (256 rows:
-        # 200.0 x3; bench/results/defaults_sweep_cartpole_ppo.json).
+        # 200.0 x3; bench/results/defaults_sweep_cartpole_ppo.json). Fewer epochs learn too
+        # late: 4 / 6 ran 1.5x / 1.2x faster to 174.5 / 198.1 against 199.3 (seeds 0-2;
+        # defaults_sweep_cartpole_ppo_epochs.json), so 10 stay.
         "ppo": {"lr": 1e-3, "minibatch_size": 512},
     },
 )
