@@ -38,6 +38,8 @@ SPEC = FamilySpec(
         # with lr 1e-3 and 10 epochs of 256-row minibatches reached -972 (mean of 3) at about
         # the old speed, where gamma 0.95 / lambda 0.1 / 6 epochs of 128 rows reached -1079,
         # gamma 0.9 / lambda 0.95 alone -1014, and 128-row minibatches -968 at 0.65x the speed.
+        # Fewer epochs, seeds 0-2 (defaults_sweep_pendulum_ppo_epochs.json): 5 ran 1.56x faster
+        # to -982.6 against -976.7 (seed 2: -991.8 vs -974.9), 3 ran 2.0x to -1001.2; 10 stay.
         "ppo": {
             "gamma": 0.9,
             "lambda_": 0.95,
