@@ -347,8 +347,10 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
     """The issue's case: no structure that matters (g in a narrow band, a two-mode dummy),
     the paper's split rule, equal budgets of 40k env steps, the root still learning. Against
     the parent as it stands, children retrained on subsets win by training alone; against
-    the parent continued for their env steps they do not, and the proposed split is undone
-    after a quarter of the children's budget."""
+    the parent continued for their env steps (the better of two continuations, their spread
+    the margin) they do not, and the proposed split is undone after a quarter of the
+    children's budget. One continuation is not enough: a child's lead over it can be
+    retraining luck (seed 0 on an AMD EPYC: +31.1 [+8.34, +55.9], kept; the next test)."""
     data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
     data["training"]["env_steps"] = 40_000
     data["tree"] = {
@@ -359,12 +361,15 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
         "judge_at": 0.25,
         "undo": "partial",
         "net_gain_test": "interval",
+        "continuations": 2,
+        "noise_margin": "spread",
     }
     outcome, state, kids = _undone_split(data, str(tmp_path / "learning"))
     root = state.nodes["0"]
     assert all(k.env_steps <= 0.25 * 40_000 + 4000 for k in kids)  # stopped at a quarter
-    assert root.acts_with == "0.c" and outcome.leaves == 1
-    assert state.nodes["0.c"].env_steps >= sum(40_000 - k.env_steps for k in kids)
+    assert root.acts_with == root.judged_against and outcome.leaves == 1
+    cont = state.nodes[root.acts_with]
+    assert cont.env_steps >= sum(40_000 - k.env_steps for k in kids)
 
 
 def test_no_structure_two_continuations_show_the_gain_is_retraining_luck(ray_local, tmp_path):
