@@ -31,7 +31,10 @@ def _shape(run_dir: str) -> dict[str, tuple]:
     [
         {"max_depth": 2, "prune": False},
         # judged early against the continued parent: judgements, a continuation, undo
-        {"max_depth": 1, "judge_against": "continued", "judge_at": 0.5, "undo": "partial"},
+        pytest.param(
+            {"max_depth": 1, "judge_against": "continued", "judge_at": 0.5, "undo": "partial"},
+            marks=pytest.mark.slow,
+        ),
     ],
     ids=["no-prune", "earned"],
 )

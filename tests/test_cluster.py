@@ -122,6 +122,7 @@ def test_submitted_job_builds_the_tree_on_both_nodes(cluster, tmp_path):
     assert nodes.loc["0.0", "ray_node_id"] != nodes.loc["0.1", "ray_node_id"], _timeline(run_dir)
 
 
+@pytest.mark.slow
 def test_a_submitted_job_keeps_its_run_and_tune_storage_in_the_bucket(cluster, s3):
     _, env = cluster
     uri = f"{s3}/cluster-run"
@@ -156,6 +157,7 @@ def test_requests_without_the_token_are_refused(cluster):
     assert "token" in (proc.stdout + proc.stderr).lower()
 
 
+@pytest.mark.slow
 def test_job_stop_ends_like_ctrl_c_and_resubmitting_resumes(cluster, tmp_path):
     """`ray job stop` sends SIGTERM: with the stop wait of deploy/runtime_env.yaml the run
     stops as on Ctrl-C (one line, no traceback), its tree valid; resubmitting resumes."""
@@ -191,6 +193,7 @@ def test_job_stop_ends_like_ctrl_c_and_resubmitting_resumes(cluster, tmp_path):
     assert after.loc["0", "trial_end"] == root.trial_end
 
 
+@pytest.mark.slow
 def test_losing_the_worker_node_while_the_children_train_is_survived(cluster, tmp_path):
     state, env = cluster
     run_dir = tmp_path / "run"

@@ -362,6 +362,7 @@ def test_a_start_killed_between_its_first_writes_is_never_taken_for_a_run(tmp_pa
     assert nodes.loc["0", "env_steps"] >= 2000
 
 
+@pytest.mark.slow
 def test_a_small_clusters_children_train_while_its_large_sibling_still_does(tmp_path):
     """Siblings train side by side, and there is no level barrier: the 40-context child's
     children start before the 160-context child (four times its budget) is done.

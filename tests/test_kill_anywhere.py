@@ -6,9 +6,10 @@ a kill is trained again (its stored trial start is unchanged); a finished cell's
 not rewritten; and the final tables have what an uninterrupted run of the same job has:
 the same methods and episodes, and the same returns for every method whose policies trained
 without being interrupted (training is seeded end to end, so such a policy is the
-reference's own; one resumed from a mid-trial checkpoint is not). Two tiers: the short one
-(at least 8 kill points, one seed, depth 1) runs in ``make test``; the long one (at least 20,
-two seeds, depth 2) is marked slow.
+reference's own; one resumed from a mid-trial checkpoint is not). Two sizes, both in
+``make test-slow`` (about 9 min for the short one on a slow 2-CPU machine): the short one (at
+least 8 kill points, one seed, depth 1) and the long one (at least 20, two seeds, depth 2).
+``make test`` keeps tests/test_driver.py's kills at chosen points.
 """
 
 from __future__ import annotations
@@ -228,8 +229,9 @@ def _kill_anywhere(tmp_path: Path, *, seeds: list[int], depth: int, kills: int, 
     assert compared >= 1  # the returns check is not vacuous
 
 
+@pytest.mark.slow
 def test_sigkill_anywhere_then_resume_short(tmp_path):
-    """The CI tier: at least 8 kill points (root, inner nodes, store writes, baselines,
+    """The short size: at least 8 kill points (root, inner nodes, store writes, baselines,
     evaluation) of a one-seed comparison."""
     _kill_anywhere(tmp_path, seeds=[0], depth=1, kills=10, least=8)
 

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from ctxtree.tree.live_view import NodeProgress, bar_line, render
 
 from conftest import toy_job_file
@@ -48,6 +50,7 @@ def test_the_eta_waits_for_a_rate_and_the_view_lists_the_other_phases():
     ]
 
 
+@pytest.mark.slow
 def test_a_run_on_a_terminal_redraws_its_bars_in_place(tmp_path):
     """``ctxtree run`` with stderr on a pseudo-terminal: bars of the training nodes, redrawn
     (cursor moved up, lines cleared), the plain progress lines still above them."""

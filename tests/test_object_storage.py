@@ -45,6 +45,39 @@ def test_run_dir_files_are_atomic_on_s3(s3):
         open_run(f"{s3}/nothing")
 
 
+def test_a_reader_racing_the_writer_on_s3_reads_whole_versions(s3):
+    """One process rewrites nodes.parquet while another polls it (``ctxtree status`` on a
+    live run): every read is one whole version, never the size of one and the bytes of the
+    next (a CI run failed on "Parquet magic bytes not found in footer"); a file corrupt at
+    rest is still refused."""
+    import threading
+
+    run = RunDir(f"{s3}/race")
+    versions = [pa.table({"a": list(range(n))}) for n in (10, 5000)]
+    run.write_table("nodes.parquet", versions[0])
+    done = threading.Event()
+
+    def write() -> None:
+        for i in range(100):  # a replace every 50 ms or so: far more often than a run's
+            run.write_table("nodes.parquet", versions[i % 2])
+            time.sleep(0.02)
+        done.set()
+
+    writer = threading.Thread(target=write, daemon=True)
+    writer.start()
+    reads = 0
+    while not done.is_set():
+        assert run.read_table("nodes.parquet").num_rows in (10, 5000)
+        reads += 1
+    writer.join()
+    assert reads >= 20
+    fs, inside = resolve(f"{s3}/race/nodes.parquet")
+    with fs.open_output_stream(inside) as out:
+        out.write(b"not parquet at all")
+    with pytest.raises(ConfigError, match=r"race/nodes\.parquet': unreadable"):
+        run.read_table("nodes.parquet")
+
+
 def _root_done(run: RunDir) -> bool:
     if not run.exists("nodes.parquet"):
         return False
@@ -195,6 +228,7 @@ def test_an_outage_of_the_store_mid_run_loses_nothing(s3, tmp_path):
     assert err.count("node 0: training") == 1  # the root was not trained again
 
 
+@pytest.mark.slow
 def test_a_store_that_stays_away_stops_the_run_in_one_line_and_the_rerun_finishes(s3, tmp_path):
     uri, job = f"{s3}/away", toy_job_file(tmp_path)
     proxy, env = _behind_a_proxy(retry_s=5)

@@ -270,6 +270,7 @@ def test_a_split_that_pays_is_kept(ray_local, tmp_path):
     assert set(routes.tolist()) == {"0.0", "0.1"}
 
 
+@pytest.mark.slow
 def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
     """At the job's own budget (100k env steps per node): the structure rule splits the g
     continuum (silhouette about 0.65), and the split is undone."""
@@ -372,6 +373,7 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
     assert cont.env_steps >= sum(40_000 - k.env_steps for k in kids)
 
 
+@pytest.mark.slow
 def test_no_structure_two_continuations_show_the_gain_is_retraining_luck(ray_local, tmp_path):
     """The no-structure Pendulum at its own budget under the earned tree (children continued
     from the root, judged at half their budget, pooled net gain by its interval): the

@@ -35,6 +35,8 @@ from ctxtree.provenance import environment, first_difference, resolved_settings,
 SCHEMA_VERSION = "1"
 CORRUPT = (pa.ArrowException, json.JSONDecodeError, UnicodeDecodeError)
 """What reading a truncated, byte-flipped or foreign stored file raises (with OSError)."""
+REREADS = 5
+"""Reads of a file on object storage before it counts as corrupt (a read can race a replace)."""
 JOB_FILE = "job.json"
 LEASE_FILE = "lease.json"
 """The writer's lease (:mod:`ctxtree.lease`), taken before anything else is written."""
@@ -251,6 +253,26 @@ class RunDir:
                 pass  # the store is gone: readers skip temporary names
             raise
 
+    def _read_whole(self, name: str, parse: Callable[[bytes], Any]) -> Any:
+        """``name`` read in one piece and parsed. On object storage a parse that fails is
+        read again: a reader racing a writer's replace can get the size of one version and
+        the bytes of the next (a Parquet footer not found); a file corrupt at rest stays so.
+        """
+
+        def read() -> bytes:
+            with self.fs.open_input_stream(self.path(name)) as src:
+                return src.read()
+
+        rereads = 0 if self.local_path() is not None else REREADS - 1
+        for attempt in range(rereads):
+            try:
+                return parse(self._retry(read, what=f"reading {name}"))
+            except (*CORRUPT, OSError) as err:
+                if storage_unavailable(err):
+                    raise
+                time.sleep(0.1 * (attempt + 1))
+        return parse(self._retry(read, what=f"reading {name}"))
+
     def write_table(self, name: str, table: pa.Table) -> None:
         """Write ``name`` (Parquet) atomically, tagged with the schema version and table."""
         meta = dict(table.schema.metadata or {})
@@ -271,9 +293,7 @@ class RunDir:
                 named, so every command reports it as bad input).
         """
         try:
-            return self._retry(
-                lambda: pq.read_table(self.path(name), filesystem=self.fs), what=f"reading {name}"
-            )
+            return self._read_whole(name, lambda blob: pq.read_table(pa.BufferReader(blob)))
         except (*CORRUPT, OSError) as err:
             if storage_unavailable(err):
                 raise  # not the file's fault: the store is down
@@ -291,12 +311,8 @@ class RunDir:
     def read_json(self, name: str) -> dict[str, Any]:
         """A stored JSON object (errors as :meth:`read_table`)."""
 
-        def read() -> bytes:
-            with self.fs.open_input_stream(self.path(name)) as src:
-                return src.read()
-
         try:
-            data = json.loads(self._retry(read, what=f"reading {name}").decode())
+            data = self._read_whole(name, lambda blob: json.loads(blob.decode()))
         except (*CORRUPT, OSError) as err:
             if storage_unavailable(err):
                 raise  # not the file's fault: the store is down
