@@ -203,8 +203,8 @@ def test_sigkill_while_the_children_train_then_resume(tmp_path):
     _, err = again.communicate(timeout=900)
     assert again.returncode == 0, err[-3000:]
     assert "resuming" in err and "restoring the tree's trials" in err
-    watched, _ = watch.communicate(timeout=60)  # it ends by itself once the run has finished
-    assert watch.returncode == 0
+    watched, watch_err = watch.communicate(timeout=60)  # it ends by itself with the run
+    assert watch.returncode == 0, watch_err[-3000:]
     frames = watched.split("-- ")[1:]
     assert len(frames) >= 2 and re.search(r"^0\.[01]\s+(pending|running) ", frames[0], re.M)
     assert "3 done, 0 running, 0 pending" in frames[-1]

@@ -293,6 +293,11 @@ class RunDir:
                 named, so every command reports it as bad input).
         """
         try:
+            if self.local_path() is not None:  # a rename replaces it: no torn reads
+                return self._retry(
+                    lambda: pq.read_table(self.path(name), filesystem=self.fs),
+                    what=f"reading {name}",
+                )
             return self._read_whole(name, lambda blob: pq.read_table(pa.BufferReader(blob)))
         except (*CORRUPT, OSError) as err:
             if storage_unavailable(err):
