@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import threading
 import time
 
 import numpy as np
@@ -50,8 +51,6 @@ def test_a_reader_racing_the_writer_on_s3_reads_whole_versions(s3):
     live run): every read is one whole version, never the size of one and the bytes of the
     next (a CI run failed on "Parquet magic bytes not found in footer"); a file corrupt at
     rest is still refused."""
-    import threading
-
     run = RunDir(f"{s3}/race")
     versions = [pa.table({"a": list(range(n))}) for n in (10, 5000)]
     run.write_table("nodes.parquet", versions[0])
