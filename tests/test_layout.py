@@ -16,6 +16,7 @@ LAYERS: dict[str, int] = {
     "console": 0,
     "faults": 0,
     "interrupts": 0,
+    "parquet_reads": 0,
     "provenance": 1,
     "integrity": 1,
     "lease": 2,

@@ -30,6 +30,7 @@ import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.console import log
+from ctxtree.parquet_reads import read_parquet
 from ctxtree.provenance import environment, first_difference, resolved_settings, settings_hash
 
 SCHEMA_VERSION = "1"
@@ -294,15 +295,16 @@ class RunDir:
         """
         try:
             if self.local_path() is not None:  # a rename replaces it: no torn reads
-                return self._retry(
-                    lambda: pq.read_table(self.path(name), filesystem=self.fs),
-                    what=f"reading {name}",
-                )
-            return self._read_whole(name, lambda blob: pq.read_table(pa.BufferReader(blob)))
+                return self._retry(lambda: self._read_local_table(name), what=f"reading {name}")
+            return self._read_whole(name, lambda blob: read_parquet(pa.BufferReader(blob)))
         except (*CORRUPT, OSError) as err:
             if storage_unavailable(err):
                 raise  # not the file's fault: the store is down
             raise stored_file_error(self.path(name), err) from None
+
+    def _read_local_table(self, name: str) -> pa.Table:
+        with self.fs.open_input_file(self.path(name)) as src:
+            return read_parquet(src)
 
     def write_json(self, name: str, data: dict[str, Any]) -> None:
         blob = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()

@@ -13,10 +13,10 @@ from typing import Any, cast
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, ContextsConfig, JobConfig, RangeSpec
 from ctxtree.families import family_spec
+from ctxtree.parquet_reads import read_parquet
 
 SCHEMA_VERSION = "1"
 FEATURE_PREFIX = "feature_"
@@ -118,7 +118,7 @@ class ContextSet:
 
 def read_contexts(path: str | Path) -> ContextSet:
     """Read a context table (``ctxtree contexts --out``, a run's ``contexts.parquet``)."""
-    return ContextSet.from_arrow(pq.read_table(path))
+    return ContextSet.from_arrow(read_parquet(path))
 
 
 def _draw(spec: RangeSpec, rng: np.random.Generator, size: int) -> np.ndarray:
