@@ -23,6 +23,9 @@
 #    of two continuations (other training seeds), its net gain's interval above their spread
 #    (tree.continuations=2, tree.noise_margin=spread: a gain no larger than retraining's luck
 #    is not taken for one).
+# 7. With LATE=1, each job also as <job>-late: the pooled tree judged after the children's
+#    whole budget (tree.judge_at=1.0) against the parent continued for as many env steps:
+#    what early judgement at half the budget gives up where a gain shows late in training.
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500 and asset
 # allocation; transformation-acrobot (degenerate) and the 200-step CartPoles (saturated) stay
@@ -65,6 +68,7 @@ EARNED_TREE=(--set tree.init=continue --set tree.judge_against=continued
              --set tree.judge_at=0.5 --set tree.undo=partial --set tree.net_gain_test=interval)
 POOLED_TREE=("${EARNED_TREE[@]}" --set tree.keep_child=ahead)
 SPREAD_TREE=("${POOLED_TREE[@]}" --set tree.continuations=2 --set tree.noise_margin=spread)
+LATE_TREE=("${POOLED_TREE[@]}" --set tree.judge_at=1.0)
 EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
                 --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
@@ -202,6 +206,10 @@ for job in "${@:-${ORDER[@]}}"; do
   fi
   if [[ -n ${SPREAD:-} ]]; then
     run_unless_finished "$job-spread" "jobs/$job.yaml" "${args[@]}" "${SPREAD_TREE[@]}" \
+      "${EARNED_METHODS[@]}"
+  fi
+  if [[ -n ${LATE:-} ]]; then
+    run_unless_finished "$job-late" "jobs/$job.yaml" "${args[@]}" "${LATE_TREE[@]}" \
       "${EARNED_METHODS[@]}"
   fi
 done

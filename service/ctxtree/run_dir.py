@@ -303,6 +303,7 @@ class RunDir:
             raise stored_file_error(self.path(name), err) from None
 
     def _read_local_table(self, name: str) -> pa.Table:
+        """``name`` from a local run directory, whose writes replace a file whole."""
         with self.fs.open_input_file(self.path(name)) as src:
             return read_parquet(src)
 
