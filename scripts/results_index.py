@@ -59,8 +59,8 @@ def _wins_losses(cells: pd.DataFrame | None, algo: str, method: str) -> str:
 
 
 def _undone(job_dir: Path, algo: str) -> str:
-    """Env steps of children judged and undone (and of spare continuations), over all the
-    tree's, summed over seeds."""
+    """Env steps of children judged and undone (and of continuations that act for no
+    context), over all the tree's, summed over seeds."""
     path = job_dir / "tree_spend.csv"
     if not path.exists():
         return "-"
@@ -70,9 +70,9 @@ def _undone(job_dir: Path, algo: str) -> str:
         return "-"
     share = spend["undone_env_steps"].sum() / spend["tree_env_steps"].sum()
     text = f"{spend['undone_env_steps'].sum():,} ({share:.0%})"
-    spare = spend.get("spare_continuation_env_steps", pd.Series(dtype=int)).sum()
-    if spare:  # the continuations a split was not judged against (tree.continuations > 1)
-        text += f" + {spare:,} ({spare / spend['tree_env_steps'].sum():.0%}) spare continuations"
+    unused = spend.get("unused_continuation_env_steps", pd.Series(dtype=int)).sum()
+    if unused:  # spare continuations, and those of splits whose children were all kept
+        text += f" + {unused:,} ({unused / spend['tree_env_steps'].sum():.0%}) unused continuations"
     return text
 
 

@@ -65,6 +65,31 @@ def _verdict(*children: tuple[float, int, float], margin: float = 0.0, **tree):
     return judge_split(kids, results, config, margin=margin)
 
 
+def _judged_split(*, kept: int) -> TreeState:
+    """A root split in two, judged against its continuation: the first ``kept`` children
+    kept, the others' contexts back to the continuation."""
+    state = TreeState()
+    state.nodes["0"] = NodeRecord("0", None, 0, "ppo", "done", 200, env_steps=1000)
+    cont = NodeRecord("0.c", "0", 1, "ppo", "done", 200, env_steps=600)
+    cont.role = NodeRole.CONTINUATION
+    state.nodes["0.c"] = cont
+    for i in range(2):
+        kid = NodeRecord(f"0.{i}", "0", 1, "ppo", "done", 100, env_steps=300, vs_parent=1.0)
+        kid.acts_with = None if i < kept else "0.c"
+        state.nodes[kid.node_id] = kid
+    return state
+
+
+def test_the_spend_counts_a_continuation_that_acts_for_no_context():
+    """A split whose children are all kept leaves its continuation unused: its env steps
+    are the cost of the judgement; under partial undo the continuation acts and is used."""
+    whole = spend_row(_judged_split(kept=2))
+    assert whole["tree_env_steps"] == 2200 and whole["undone_env_steps"] == 0
+    assert whole["unused_continuation_env_steps"] == 600
+    partial = spend_row(_judged_split(kept=1))
+    assert partial["undone_env_steps"] == 300 and partial["unused_continuation_env_steps"] == 0
+
+
 def test_a_split_pays_only_when_a_child_beats_the_parent_and_the_children_gain_in_total():
     """Cases seen in the converged rerun (child - parent, contexts, p), the earlier rule."""
     assert _verdict((77.3, 100, 1e-33), (155.0, 100, 1e-13)).kept == ("0.0", "0.1")
@@ -321,7 +346,7 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     loser = state.nodes[({"0.c", "0.c2"} - {cont.node_id}).pop()]
     assert loser.env_steps < budget  # judged, not trained on
     assert outcome.env_steps == root.env_steps + spent + cont.env_steps + loser.env_steps
-    assert spend_row(state)["spare_continuation_env_steps"] == loser.env_steps
+    assert spend_row(state)["unused_continuation_env_steps"] == loser.env_steps
     assert f"against {cont.node_id}, the best continuation" in prune_summary(state)
     composite = CompositePolicy.load(run_dir)
     contexts = TreeStore(run_dir).read_contexts()

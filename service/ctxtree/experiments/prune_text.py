@@ -77,20 +77,21 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
 
 def spend_row(state: TreeState) -> dict[str, int]:
     """What a tree spent, how much of it went to children judged and then undone, and to
-    continuations the split was not judged against (the spare ones of ``tree.continuations``)."""
+    continuations that act for no context: the spare ones of ``tree.continuations`` and
+    the one a split was judged against when all its children were kept (the cost of
+    judging a split that paid)."""
     judged = [n for n in state.nodes.values() if n.vs_parent is not None]
     undone = [n for n in judged if _fate(n) != "kept"]
-    spare = [  # continuations a split was not judged against (tree.continuations > 1)
+    actors = {n.acts_with for n in state.nodes.values() if n.acts_with}
+    unused = [
         n
         for n in state.nodes.values()
-        if n.role == NodeRole.CONTINUATION
-        and n.parent_id
-        and state.nodes[n.parent_id].judged_against not in (None, n.node_id)
+        if n.role == NodeRole.CONTINUATION and n.node_id not in actors
     ]
     return {
         "tree_env_steps": sum(n.env_steps for n in state.nodes.values()),
         "undone_env_steps": sum(n.env_steps for n in undone),
-        "spare_continuation_env_steps": sum(n.env_steps for n in spare),
+        "unused_continuation_env_steps": sum(n.env_steps for n in unused),
         "judged_children": len(judged),
         "undone_children": len(undone),
     }
