@@ -2,10 +2,11 @@
 
 Arrow's CPU and IO thread pools start on a process's first threaded read and are torn down
 at interpreter exit; a worker still alive then aborts the process (SIGABRT, "terminate called
-without an active exception": apache/arrow#34314), which a finished ``ctxtree status
---watch`` did once in CI. ctxtree's tables are small or read once, so a read on the calling
-thread costs nothing that matters: ``pq.read_table`` starts 1-3 worker threads on its first
-call, this starts none (measured with pyarrow 26 on a 2-CPU machine).
+without an active exception": apache/arrow#34314), the likely cause of the SIGABRT a
+finished ``ctxtree status --watch`` gave once in CI. ctxtree's tables are small or read
+once, so a read on the calling thread costs nothing that matters: ``pq.read_table`` starts
+1-3 worker threads on its first call, this starts none (measured with pyarrow 26 on a 2-CPU
+machine).
 """
 
 from __future__ import annotations
