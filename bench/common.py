@@ -13,6 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from ctxtree.provenance import cpu_model
+
 RESULTS = Path(__file__).resolve().parent / "results"
 RESULTS_ENV = "BENCH_RESULTS_DIR"
 """Where records go instead of bench/results/ (the smoke test sets it)."""
@@ -75,7 +77,7 @@ def write_result(
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "details": {
-            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
+            "machine": f"{cpu_model()} ({platform.machine()}), {os.cpu_count()} CPUs",
             "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
             **({"smoke": True} if smoke else {}),
             **details,

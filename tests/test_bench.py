@@ -14,6 +14,7 @@ import pytest
 from ctxtree.envs import env_config
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
+from ctxtree.provenance import cpu_model
 
 from conftest import JOBS, ROOT
 
@@ -51,6 +52,27 @@ def test_every_bench_runs_in_its_smoke_mode(script, tmp_path):
     for record in records:
         _check_record(record)
         assert record["details"]["smoke"] is True
+
+
+def test_a_record_names_the_machine_by_its_cpu_model(tmp_path, monkeypatch):
+    """Ratios measured on two CPU models are not comparable, so every record says which."""
+    import common
+
+    monkeypatch.setenv(common.RESULTS_ENV, str(tmp_path))
+    path = common.write_result(
+        name="probe",
+        metric="m",
+        value=1.0,
+        unit="x",
+        target=None,
+        passed=None,
+        details={},
+        smoke=True,
+    )
+    record = json.loads(path.read_text())
+    _check_record(record)
+    assert record["details"]["machine"].startswith(f"{cpu_model()} (")
+    assert record["details"]["machine"].endswith(f"{os.cpu_count()} CPUs")
 
 
 def test_committed_results_are_well_formed_and_not_smoke_runs():
