@@ -168,13 +168,42 @@ def test_children_are_judged_against_the_best_continuation_on_their_contexts():
         "0.0": ChildRuns(child=5 * ones, alternatives={"0.c": 4 * ones, "0.c2": 3 * ones}, seed=1),
         "0.1": ChildRuns(child=5 * ones, alternatives={"0.c": 0 * ones, "0.c2": 8 * ones}, seed=2),
     }
-    choice = best_alternative(kids, runs)
+    choice = best_alternative(kids, runs, parent_id="0")
     assert choice.node_id == "0.c2"  # (30 x 3 + 10 x 8) / 40 = 4.25 > (30 x 4 + 0) / 40 = 3
     assert choice.spread == pytest.approx(1.25)
     assert child_result(runs["0.0"], choice.node_id).comparison.mean_difference == 2.0
     assert child_result(runs["0.1"], choice.node_id).comparison.mean_difference == -3.0
     one = {k: ChildRuns(r.child, {"0.c": r.alternatives["0.c"]}, r.seed) for k, r in runs.items()}
-    assert best_alternative(kids, one) == ("0.c", None)
+    assert best_alternative(kids, one, parent_id="0") == ("0.c", None)
+
+
+def test_the_parent_as_it_stands_is_the_alternative_when_its_continuation_got_worse():
+    """``judge_against: best``: the no-structure Pendulum's continued root fell behind the
+    root itself (more PPO training made it worse), so the children, ahead of the
+    continuation, must beat the parent as it stands; the spread is the continuations'
+    alone, and an undone split's contexts stay with the parent, not the continuation."""
+    kids = [NodeRecord("0.0", "0", 1, "ppo", n_contexts=20), NodeRecord("0.1", "0", 1, "ppo")]
+    kids[1].n_contexts = 20
+    ones = np.ones(50)
+    runs = {
+        k.node_id: ChildRuns(
+            child=-200 * ones, alternatives={"0": -195 * ones, "0.c": -260 * ones}, seed=i
+        )
+        for i, k in enumerate(kids)
+    }
+    assert best_alternative(kids, runs, parent_id="0") == ("0", None)
+    job = _toy(judge_against="best")
+    state = _judged_split(kept=0)
+    root = state.nodes["0"]
+    root.members, root.judged_against = list(range(40)), "0"
+    for kid in state.children("0"):
+        kid.acts_with = None
+    gain = PairedComparison(-5.0, 0.0, -6.0, -4.0)
+    undone = SplitVerdict(kept=(), undone=("0.0", "0.1"), net_gain=gain, reason="r")
+    apply_verdict(job, state, root, undone)
+    assert root.split is False and root.acts_with is None  # the parent acts for its contexts
+    assert state.nodes["0.c"].status == NodeStatus.DONE  # not trained on
+    assert spend_row(state)["unused_continuation_env_steps"] == 600
 
 
 def test_a_verdict_sends_undone_contexts_to_the_continuation_with_the_unspent_budget():
@@ -306,6 +335,29 @@ def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
     state = TreeStore(run_dir).read_tree()
     assert outcome.leaves == 1 and [n.node_id for n in state.leaves()] == ["0"]
     assert state.nodes["0"].split is False
+    routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
+    assert np.all(routes == "0")
+
+
+@pytest.mark.slow
+def test_no_structure_the_matched_tree_needs_the_better_alternative(ray_local, tmp_path):
+    """The no-structure Pendulum at its own budget, the paper's scratch children judged
+    after their whole budget. Against the continued root alone the split was kept on an
+    AMD EPYC (children +66.1 and +36.7, net +51.3 [+41.6, +61.1]): the root got worse with
+    more PPO training (training return -197 at 100k env steps, about -270 by 300k). Judged
+    against the better of the root as it stands and its continuation, it is undone."""
+    data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
+    data["tree"] |= {
+        "judge_against": "best",
+        "undo": "partial",
+        "keep_child": "ahead",
+        "net_gain_test": "interval",
+    }
+    run_dir = str(tmp_path / "best")
+    outcome, state, _ = _undone_split(data, run_dir)
+    root = state.nodes["0"]
+    assert outcome.leaves == 1 and root.judged_against in ("0", "0.c")
+    assert "the better of the parent as it stands" in root.verdict_reason
     routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
     assert np.all(routes == "0")
 

@@ -95,6 +95,9 @@ def job_summary(job: JobConfig) -> str:
 
 def _alternative(judge_against: str, continuations: int) -> str:
     """What a split is judged against, in words."""
-    if judge_against != "continued":
+    if judge_against == "parent":
         return "parent as it stands"
-    return "continued parent" if continuations == 1 else f"best of {continuations} continuations"
+    continued = (
+        "continued parent" if continuations == 1 else f"best of {continuations} continuations"
+    )
+    return continued if judge_against == "continued" else f"parent or the {continued}"

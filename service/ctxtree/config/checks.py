@@ -30,9 +30,9 @@ def check_tree(job: JobConfig) -> None:
 def check_judgement(job: JobConfig) -> None:
     """The settings of a split's judgement need ``tree.prune`` (they say how it judges)."""
     tree = job.tree
-    if tree.continuations > 1 and tree.judge_against != "continued":
+    if tree.continuations > 1 and tree.judge_against == "parent":
         raise ConfigError(
-            "tree.continuations", tree.continuations, "needs tree.judge_against: continued"
+            "tree.continuations", tree.continuations, "needs tree.judge_against: continued or best"
         )
     if tree.noise_margin == "spread" and tree.continuations < 2:
         raise ConfigError(

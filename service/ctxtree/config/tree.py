@@ -70,12 +70,17 @@ class TreeConfig(StrictSection):
     the others' contexts go back to the alternative's policy. A split that does not pay is
     undone (children kept as ``pruned``, the node is a leaf again and the composite routes
     to it, or to its continuation)."""
-    judge_against: Literal["parent", "continued"] = "parent"
+    judge_against: Literal["parent", "continued", "best"] = "parent"
     """What a child is judged against (``prune``): "parent", its parent's policy as it
-    stands (the earlier rule); "continued", the compute-matched alternative: the parent
-    trained on, on all its contexts, for as many env steps as its children spent by then
-    (its continuation). Under "continued" the contexts of undone children go to the
-    continuation, which trains on them with the undone children's unspent budget."""
+    stands (the paper's rule, which a child can beat by training alone while the parent
+    still learns); "continued", the compute-matched alternative: the parent trained on, on
+    all its contexts, for as many env steps as its children spent by then (its
+    continuation); "best", the better of the parent as it stands and its continuation on
+    the children's episodes (each child's mean weighted by its contexts): a split must beat
+    both not training on and training on unsplit, for the continuation alone is the weaker
+    one where more training makes the learner worse. The contexts of undone children go to
+    the alternative judged against; a continuation that serves them trains on with the
+    undone children's unspent budget."""
     continuations: int = Field(default=1, ge=1, le=4)
     """How many continuations a split trains (``judge_against: continued``), each from the
     parent's algorithm with its own training seed and the same env steps: the children are
@@ -117,3 +122,8 @@ class TreeConfig(StrictSection):
     """Optionally stop a node early once its smoothed return reaches this value."""
     max_failures: int = Field(default=1, ge=0, le=100)
     """Tune retries of a failing trial before the node is marked failed."""
+
+    @property
+    def trains_continuations(self) -> bool:
+        """Whether a split trains its parent's continuation(s) to be judged against."""
+        return self.prune and self.judge_against != "parent"

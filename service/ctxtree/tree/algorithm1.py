@@ -160,7 +160,7 @@ class Algorithm1:
         kids = children(self.job, node, member_ids, part)
         for child in kids:
             self.state.nodes[child.node_id] = child
-        if self.job.tree.prune and self.job.tree.judge_against == "continued":
+        if self.job.tree.trains_continuations:
             for index in range(1, self.job.tree.continuations + 1):
                 alternative = continuation(self.job, node, kids, index=index)
                 self.state.nodes[alternative.node_id] = alternative

@@ -8,10 +8,13 @@ as many env steps as its children spent by then (a node of role ``continuation``
 ``tree.continuations`` > 1, several, each with its own training seed, and the alternative is
 the best of them on the children's episodes (:func:`best_alternative`: a split must beat
 retraining's luck, not one draw of it; the pick on the same episodes only makes the test
-stricter). The comparison is the paired protocol's: a seeded episode set on the child's
-contexts (stratified by true group when declared), played by both policies with the same
-context and initial-state seed, tested with a two-sided paired t-test. A child *beats* the
-alternative when its mean return is higher with p < ``tree.prune_alpha``.
+stricter). Under ``judge_against: best`` the parent as it stands is a candidate beside its
+continuations: a split must also beat not training on, which is the better alternative
+where more training makes the learner worse. The comparison is the paired protocol's: a
+seeded episode set on the child's contexts (stratified by true group when declared), played
+by both policies with the same context and initial-state seed, tested with a two-sided
+paired t-test. A child *beats* the alternative when its mean return is higher with p <
+``tree.prune_alpha``.
 
 The verdict (:func:`judge_split`, pure): under ``undo: whole`` the split pays when some
 child is better than the alternative (``tree.keep_child``: it beats it with p <
@@ -131,9 +134,13 @@ class AlternativeChoice(NamedTuple):
     """Best minus worst candidate's size-weighted mean return (None: one candidate)."""
 
 
-def best_alternative(kids: list[NodeRecord], runs: dict[str, ChildRuns]) -> AlternativeChoice:
+def best_alternative(
+    kids: list[NodeRecord], runs: dict[str, ChildRuns], *, parent_id: str
+) -> AlternativeChoice:
     """The alternative with the highest return on the children's episodes, each child's
-    mean weighted by its contexts: what the split must beat (``tree.continuations``)."""
+    mean weighted by its contexts: what the split must beat (``tree.continuations``,
+    ``judge_against: best``). The spread is the continuations' alone (the parent, when a
+    candidate, is not a draw of retraining)."""
     total = sum(k.n_contexts for k in kids)
     candidates = runs[kids[0].node_id].alternatives
     score = {
@@ -142,7 +149,8 @@ def best_alternative(kids: list[NodeRecord], runs: dict[str, ChildRuns]) -> Alte
         for alt in candidates
     }
     best = max(score, key=lambda alt: score[alt])
-    spread = max(score.values()) - min(score.values()) if len(score) > 1 else None
+    retrained = [v for alt, v in score.items() if alt != parent_id]
+    spread = max(retrained) - min(retrained) if len(retrained) > 1 else None
     return AlternativeChoice(best, spread)
 
 
@@ -239,7 +247,9 @@ def _pays(result: PairedComparison, tree: TreeConfig) -> bool:
 
 
 def _alternative(tree: TreeConfig) -> str:
-    return "continued parent" if tree.judge_against == "continued" else "parent"
+    return {"continued": "continued parent", "best": "parent or its continuation"}.get(
+        tree.judge_against, "parent"
+    )
 
 
 @dataclass(frozen=True)
@@ -269,7 +279,9 @@ def start_judgement(
     trial's process that Tune keeps for the next trial (``reuse_actors``).
     """
     task = on_this_node(play_child_test, num_cpus=0)
-    candidates = state.continuations(parent.node_id) or [parent]
+    continued = state.continuations(parent.node_id)
+    best = job.tree.judge_against == "best"
+    candidates = [parent, *continued] if best or not continued else continued
     others = tuple(Alternative(n.node_id, n.trained_checkpoint()) for n in candidates)
     tests = [_child_test(job, contexts, c, others) for c in state.children(parent.node_id)]
     return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
@@ -277,7 +289,9 @@ def start_judgement(
 
 def alternative_of(parent: NodeRecord, state: TreeState) -> NodeRecord:
     """The node a split's children are judged against: its continuation (the best of them
-    once judged), if any."""
+    once judged), if any, unless the parent as it stands was the better one."""
+    if parent.judged_against == parent.node_id:
+        return parent
     return state.continuation(parent.node_id) or parent
 
 
@@ -289,7 +303,7 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     runs = dict(zip(refs, ray.get(list(refs.values())), strict=True))
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
-    choice = best_alternative(kids, runs)
+    choice = best_alternative(kids, runs, parent_id=parent.node_id)
     parent.judged_against, parent.continuation_spread = choice.node_id, choice.spread
     results = {k.node_id: child_result(runs[k.node_id], choice.node_id) for k in kids}
     for kid in kids:
@@ -297,15 +311,19 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
     margin = (choice.spread or 0.0) if job.tree.noise_margin == "spread" else 0.0
     verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin)
-    if choice.spread is not None:
-        verdict = replace(
-            verdict,
-            reason=f"{verdict.reason}; against {choice.node_id}, the best of "
-            f"{len(runs[kids[0].node_id].alternatives)} continuations (spread "
-            f"{choice.spread:.3g})",
-        )
+    which = _which_alternative(job.tree, choice, len(runs[kids[0].node_id].alternatives))
+    if which:
+        verdict = replace(verdict, reason=f"{verdict.reason}; against {choice.node_id}, {which}")
     apply_verdict(job, state, parent, verdict)
     return verdict
+
+
+def _which_alternative(tree: TreeConfig, choice: AlternativeChoice, candidates: int) -> str:
+    """The verdict's note on which of several alternatives the split was judged against."""
+    spread = f" (spread {choice.spread:.3g})" if choice.spread is not None else ""
+    if tree.judge_against == "best":
+        return f"the better of the parent as it stands and {candidates - 1} continuation(s){spread}"
+    return f"the best of {candidates} continuations{spread}" if candidates > 1 else ""
 
 
 def apply_verdict(
