@@ -279,12 +279,20 @@ def start_judgement(
     trial's process that Tune keeps for the next trial (``reuse_actors``).
     """
     task = on_this_node(play_child_test, num_cpus=0)
+    others = alternatives_of(job, parent, state)
+    tests = [child_test(job, contexts, c, others) for c in state.children(parent.node_id)]
+    return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
+
+
+def alternatives_of(
+    job: JobConfig, parent: NodeRecord, state: TreeState
+) -> tuple[Alternative, ...]:
+    """What a split's children play against: its continuations, or the parent as it stands
+    when there are none; both under ``judge_against: best``."""
     continued = state.continuations(parent.node_id)
     best = job.tree.judge_against == "best"
     candidates = [parent, *continued] if best or not continued else continued
-    others = tuple(Alternative(n.node_id, n.trained_checkpoint()) for n in candidates)
-    tests = [_child_test(job, contexts, c, others) for c in state.children(parent.node_id)]
-    return Judgement(parent.node_id, {t.child_id: task.remote(t) for t in tests})
+    return tuple(Alternative(n.node_id, n.trained_checkpoint()) for n in candidates)
 
 
 def alternative_of(parent: NodeRecord, state: TreeState) -> NodeRecord:
@@ -303,19 +311,38 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     runs = dict(zip(refs, ray.get(list(refs.values())), strict=True))
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
-    choice = best_alternative(kids, runs, parent_id=parent.node_id)
-    parent.judged_against, parent.continuation_spread = choice.node_id, choice.spread
-    results = {k.node_id: child_result(runs[k.node_id], choice.node_id) for k in kids}
+    judged = judge_runs(job, parent.node_id, kids, runs)
+    parent.judged_against = judged.choice.node_id
+    parent.continuation_spread = judged.choice.spread
     for kid in kids:
-        _record(kid, results[kid.node_id].comparison)
-    seed = zlib.crc32(f"{job.training.seed}/{parent.node_id}/net".encode())
+        _record(kid, judged.results[kid.node_id].comparison)
+    apply_verdict(job, state, parent, judged.verdict)
+    return judged.verdict
+
+
+class SplitJudgement(NamedTuple):
+    """A split's judgement from its episodes: the alternative, each child's result, the
+    verdict."""
+
+    choice: AlternativeChoice
+    results: dict[str, ChildResult]
+    verdict: SplitVerdict
+
+
+def judge_runs(
+    job: JobConfig, parent_id: str, kids: list[NodeRecord], runs: dict[str, ChildRuns]
+) -> SplitJudgement:
+    """The verdict on a split from its children's and alternatives' returns (pure: nothing
+    is recorded; ``scripts/rejudge.py`` replays stored splits with it)."""
+    choice = best_alternative(kids, runs, parent_id=parent_id)
+    results = {k.node_id: child_result(runs[k.node_id], choice.node_id) for k in kids}
+    seed = zlib.crc32(f"{job.training.seed}/{parent_id}/net".encode())
     margin = (choice.spread or 0.0) if job.tree.noise_margin == "spread" else 0.0
     verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin)
     which = _which_alternative(job.tree, choice, len(runs[kids[0].node_id].alternatives))
     if which:
         verdict = replace(verdict, reason=f"{verdict.reason}; against {choice.node_id}, {which}")
-    apply_verdict(job, state, parent, verdict)
-    return verdict
+    return SplitJudgement(choice, results, verdict)
 
 
 def _which_alternative(tree: TreeConfig, choice: AlternativeChoice, candidates: int) -> str:
@@ -376,9 +403,10 @@ def _continue(
         continuation.target_steps = unspent
 
 
-def _child_test(
+def child_test(
     job: JobConfig, contexts: ContextSet, child: NodeRecord, alternatives: tuple[Alternative, ...]
 ) -> ChildTest:
+    """A child's comparison with its alternatives: its own seeded paired episode set."""
     members = contexts.subset(child.members)
     seed = zlib.crc32(f"{job.training.seed}/{child.node_id}".encode())
     return ChildTest(
