@@ -52,11 +52,14 @@ def rejudge_tree(tree_dir: Path, judge_against: str) -> list[Rejudged]:
     for parent in sorted(state.nodes.values(), key=lambda n: n.node_id):
         if parent.judged_against is None:
             continue
-        kids = sorted(  # pruned ones too: an undone split's children are
-            (n for n in state.nodes.values() if n.parent_id == parent.node_id),
+        kids = sorted(  # pruned ones too (an undone split's children are), not continuations
+            (
+                n
+                for n in state.nodes.values()
+                if n.parent_id == parent.node_id and n.role == NodeRole.CLUSTER
+            ),
             key=lambda n: n.node_id,
         )
-        kids = [k for k in kids if k.role == NodeRole.CLUSTER]
         others = alternatives_of(job, parent, state)
         runs = {k.node_id: play_child_test(child_test(job, contexts, k, others)) for k in kids}
         judged = judge_runs(job, parent.node_id, kids, runs)
