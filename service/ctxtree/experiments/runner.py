@@ -179,7 +179,7 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: Ru
             return False
         dirs |= {m: f"{cell_dir}/baselines" for m in baselines}
     results = _evaluate(job, dirs, splits)
-    _write_cell(out, cell, results)
+    write_cell(out, cell, results)
     return True
 
 
@@ -188,36 +188,60 @@ def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet
     import ray
 
     exp = experiment_of(job)
-    paired = {
-        name: paired_episode_set(c.ids, c.groups, episodes=exp.episodes, seed=exp.eval_seed)
-        for name, c in splits.items()
-    }
     task = on_this_node(evaluate_method)
-    requests = [
-        EvalRequest(
-            method=m,
-            run_dir=d,
-            family=job.env.family,
-            max_episode_steps=job.env.max_episode_steps,
-            splits={name: c.to_payload() for name, c in splits.items()},
-            paired=paired,
-            n_mc=exp.n_mc,
-            seed=exp.eval_seed,
-        )
-        for m, d in dirs.items()
-    ]
+    requests = [eval_request(job, method=m, run_dir=d, splits=splits) for m, d in dirs.items()]
     log(f"evaluating {', '.join(dirs)} ({exp.episodes} paired episodes, n_mc {exp.n_mc})")
     return ray.get([task.remote(r) for r in requests])
 
 
-def _write_cell(out: RunDir, cell: Cell, results: list[EvalResult]) -> None:
+def eval_request(
+    job: JobConfig, *, method: str, run_dir: str, splits: dict[str, ContextSet]
+) -> EvalRequest:
+    """What evaluating one method of a cell plays: the experiment's common episode sets."""
+    exp = experiment_of(job)
+    return EvalRequest(
+        method=method,
+        run_dir=run_dir,
+        family=job.env.family,
+        max_episode_steps=job.env.max_episode_steps,
+        splits={name: c.to_payload() for name, c in splits.items()},
+        paired={
+            name: paired_episode_set(c.ids, c.groups, episodes=exp.episodes, seed=exp.eval_seed)
+            for name, c in splits.items()
+        },
+        n_mc=exp.n_mc,
+        seed=exp.eval_seed,
+    )
+
+
+def stored_splits(run: RunDir) -> dict[str, ContextSet]:
+    """The context sets an experiment run directory evaluated on (``train`` first)."""
+    splits = {"train": TreeStore(run).read_contexts()}
+    for name in ("held_out", *SHIFTS):
+        if run.exists(f"{name}.parquet"):
+            splits[name] = ContextSet.from_arrow(run.read_table(f"{name}.parquet"))
+    return splits
+
+
+def write_cell(
+    out: RunDir, cell: Cell, results: list[EvalResult], *, kept: RunDir | None = None
+) -> None:
+    """A cell's tables from its methods' results; ``kept``: a stored cell whose rows of the
+    methods not among ``results`` are kept as they are."""
     tag = {"algorithm": cell.algorithm, "seed": cell.seed}
-    episodes = [{**tag, "method": r.method, **row} for r in results for row in r.episodes]
-    clusters = [{**tag, "method": r.method, **row} for r in results for row in r.clusters]
-    methods = [
-        {**tag, "method": r.method, "env_steps": r.env_steps, "wall_s": r.wall_s} for r in results
-    ]
+    ours = {r.method for r in results}
+    tables = {
+        "episodes": [{**tag, "method": r.method, **row} for r in results for row in r.episodes],
+        "clusters": [{**tag, "method": r.method, **row} for r in results for row in r.clusters],
+        "methods": [
+            {**tag, "method": r.method, "env_steps": r.env_steps, "wall_s": r.wall_s}
+            for r in results
+        ],
+    }
+    if kept is not None:
+        for name, rows in tables.items():
+            stored = kept.read_table(f"{name}.parquet").to_pylist()
+            tables[name] = [r for r in stored if r["method"] not in ours] + rows
     # methods.parquet last: its presence marks the cell as done
-    out.write_table("episodes.parquet", pa.Table.from_pylist(episodes))
-    out.write_table("clusters.parquet", pa.Table.from_pylist(clusters))
-    out.write_table("methods.parquet", pa.Table.from_pylist(methods))
+    for name in ("episodes", "clusters", "methods"):
+        out.write_table(f"{name}.parquet", pa.Table.from_pylist(tables[name]))

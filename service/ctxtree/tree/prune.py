@@ -312,12 +312,20 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
     judged = judge_runs(job, parent.node_id, kids, runs)
+    record_judgement(job, state, parent, judged)
+    return judged.verdict
+
+
+def record_judgement(
+    job: JobConfig, state: TreeState, parent: NodeRecord, judged: SplitJudgement
+) -> None:
+    """Put a split's judgement on the record: the alternative, each child's comparison, and
+    the verdict applied to the split's nodes."""
     parent.judged_against = judged.choice.node_id
     parent.continuation_spread = judged.choice.spread
-    for kid in kids:
-        _record(kid, judged.results[kid.node_id].comparison)
+    for kid in state.children(parent.node_id):
+        record_result(kid, judged.results[kid.node_id].comparison)
     apply_verdict(job, state, parent, judged.verdict)
-    return judged.verdict
 
 
 class SplitJudgement(NamedTuple):
@@ -423,7 +431,8 @@ def child_test(
     )
 
 
-def _record(child: NodeRecord, result: PairedComparison) -> None:
+def record_result(child: NodeRecord, result: PairedComparison) -> None:
+    """A judged child's comparison with its alternative, on the record."""
     child.vs_parent = result.mean_difference
     child.vs_parent_low, child.vs_parent_high = result.ci_low, result.ci_high
     child.vs_parent_p = result.p_value
