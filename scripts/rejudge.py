@@ -38,16 +38,9 @@ from ctxtree.experiments.protocols import evaluate_method
 from ctxtree.experiments.runner import Cell, eval_request, stored_splits, write_cell
 from ctxtree.run_dir import PROVENANCE_FILE, RunDir
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
-from ctxtree.tree.prune import (
-    SplitJudgement,
-    SplitVerdict,
-    alternatives_of,
-    child_test,
-    judge_runs,
-    play_child_test,
-    record_judgement,
-)
+from ctxtree.tree.prune import alternatives_of, child_test, play_child_test, record_judgement
 from ctxtree.tree.store import TreeState, TreeStore
+from ctxtree.tree.verdict import SplitJudgement, SplitVerdict, judge_runs
 
 
 class NotReplayable(ValueError):

@@ -30,6 +30,11 @@
 #    (tree.init=scratch, not the continued parent): the paper's tree judged after the whole
 #    budget against the compute-matched alternative; beside the late tree it isolates how the
 #    children start.
+# 9. With BEST=1, each finished <job>-matched also as <job>-best: its trees judged again
+#    against the better of the parent as it stands and its continuation (tree.judge_against=
+#    best) and Algorithm 1 evaluated again, from the matched run's checkpoints, no training
+#    (scripts/rejudge.py: the matched tree judges after its children's whole budget, so the
+#    replay is what a run with that setting trains and plays).
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and
@@ -175,6 +180,41 @@ finished() {
   [[ -z ${FORCE:-} ]] && grep -q "^exit status 0" "docs/results/$1/RUN.md" 2>/dev/null
 }
 
+# rejudge_and_report JOB: <job>-matched judged again under judge_against=best (step 9)
+rejudge_and_report() {
+  local name=$1-best from=runs/results/$1-matched out=docs/results/$1-best
+  if finished "$name"; then log "$name: finished ($out/RUN.md); skipped"; return 0; fi
+  if ! finished "$1-matched" || [[ ! -d $from ]]; then
+    log "$name: needs $1-matched finished, with its checkpoints in $from; skipped"
+    return 0
+  fi
+  local cmd=(scripts/rejudge.py "$from" --judge-against best --out "runs/results/$name")
+  log "$name: python ${cmd[*]}"
+  rm -rf "runs/results/$name"  # an interrupted replay is made again (it trains nothing)
+  local start; start=$(date +%s)
+  $PY "${cmd[@]}" > "runs/results/$name.out" 2>> "runs/results/$name.log"
+  local rc=$? wall=$(( $(date +%s) - start ))
+  rm -rf "$out" && mkdir -p "$out"
+  $PY -m ctxtree report "runs/results/$name" --out "$out" > /dev/null
+  {
+    echo "# $name: how this report was made"
+    echo
+    echo '```bash'
+    echo "python ${cmd[*]}"
+    echo "python -m ctxtree report runs/results/$name --out $out"
+    echo '```'
+    echo
+    echo "exit status $rc; wall time $((wall / 60)) min $((wall % 60)) s to judge again and evaluate, no training (the trees, their continuations and the baselines are $1-matched's: docs/results/$1-matched/RUN.md), on $(getconf _NPROCESSORS_ONLN) CPUs (machine shared with other work), $(date -u +%F)"
+    echo
+    echo "Each split, judged in the run and now:"
+    echo
+    sed 's/^/    /' "runs/results/$name.out"
+  } > "$out/RUN.md"
+  save_tables "$name"
+  log "$name: exit $rc, $wall s"
+  return $rc
+}
+
 # run_unless_finished NAME ARGS...: run_and_report, or say where the finished report is
 run_unless_finished() {
   if finished "$1"; then
@@ -228,5 +268,6 @@ for job in "${@:-${ORDER[@]}}"; do
     run_unless_finished "$job-matched" "jobs/$job.yaml" "${args[@]}" "${MATCHED_TREE[@]}" \
       "${EARNED_METHODS[@]}"
   fi
+  if [[ -n ${BEST:-} ]]; then rejudge_and_report "$job"; fi
 done
 $PY scripts/results_index.py docs/results

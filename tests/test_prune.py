@@ -16,18 +16,18 @@ from ctxtree.statistics import PairedComparison
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, Verdict
-from ctxtree.tree.prune import (
+from ctxtree.tree.prune import apply_verdict
+from ctxtree.tree.store import TreeState, TreeStore
+from ctxtree.tree.verdict import (
     ChildResult,
     ChildRuns,
     SplitVerdict,
-    apply_verdict,
     beats_parent,
     best_alternative,
     child_result,
     judge_split,
     net_gain,
 )
-from ctxtree.tree.store import TreeState, TreeStore
 from ctxtree.tree.view import render_tree
 
 from conftest import JOBS

@@ -14,8 +14,8 @@ from ctxtree.job import parse_job
 from ctxtree.run_dir import RunDir
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.driver import run_job
-from ctxtree.tree.prune import AlternativeChoice, SplitJudgement
 from ctxtree.tree.store import TreeStore
+from ctxtree.tree.verdict import AlternativeChoice, SplitJudgement
 
 from conftest import JOBS, ROOT
 

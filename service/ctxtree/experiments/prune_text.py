@@ -7,8 +7,8 @@ import pandas as pd
 
 from ctxtree.experiments.markdown import md_table
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
-from ctxtree.tree.prune import net_gain
 from ctxtree.tree.store import TreeState
+from ctxtree.tree.verdict import net_gain
 
 
 def prune_summary(state: TreeState) -> str:
