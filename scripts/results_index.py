@@ -98,6 +98,13 @@ def _row(job_dir: Path, algo: str, g: pd.DataFrame, run: str, cells: pd.DataFram
     return "| " + " | ".join(row) + " |"
 
 
+def run_line(job_dir: Path) -> str:
+    """How the job's report was made, in one line: RUN.md's exit status and wall time."""
+    path = job_dir / "RUN.md"
+    lines = path.read_text().strip().splitlines() if path.exists() else [""]
+    return next((line for line in lines if line.startswith("exit status")), lines[-1])
+
+
 def setting_and_variant(job: str) -> tuple[str, str]:
     """(setting, tree variant): ``dummy-pendulum-earned`` -> (dummy-pendulum, earned)."""
     for suffix in VARIANTS:
@@ -223,11 +230,7 @@ def main(root: Path) -> None:
     lines += [*answer_lines(root, jobs), HEAD, "|" + "---|" * COLUMNS]
     for job_dir in jobs:
         df = pd.read_csv(job_dir / "results_train.csv")
-        run = (
-            (job_dir / "RUN.md").read_text().strip().splitlines()[-1]
-            if (job_dir / "RUN.md").exists()
-            else ""
-        )
+        run = run_line(job_dir)
         cells_csv = job_dir / "cells_train.csv"
         cells = pd.read_csv(cells_csv) if cells_csv.exists() else None
         for algo, g in df.groupby("algorithm", sort=False):

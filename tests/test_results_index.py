@@ -40,3 +40,14 @@ def test_a_variant_is_compared_with_the_paper_tree_on_the_seeds_both_ran(tmp_pat
     # per seed +6 and -2: mean 2, t interval over 2 seeds 2 +- 12.706 * 4
     assert rows == ["| pend | ppo | spread | 2 | 2.0 [-48.8, 52.8] | 1 / 1 | 1.25 |"]
     assert not [line for line in lines if line.startswith("| other")]
+
+
+def test_the_run_column_is_the_exit_status_line_wherever_run_md_has_it(tmp_path):
+    """A replayed job's RUN.md lists its splits after the exit status: the row still says
+    how the report was made, not the last split."""
+    job = _job(tmp_path, "pend-best", {0: 1.0}, env_steps=100)
+    (job / "RUN.md").write_text("# how\n\nexit status 0; wall time 2 min\n\n    seed0 0: kept\n")
+    assert results_index.setting_and_variant(job.name) == ("pend", "best")
+    assert results_index.run_line(job) == "exit status 0; wall time 2 min"
+    (job / "RUN.md").write_text("# how\n\nstill running\n")
+    assert results_index.run_line(job) == "still running"
