@@ -31,10 +31,10 @@
 #    budget against the compute-matched alternative; beside the late tree it isolates how the
 #    children start.
 # 9. With BEST=1, each finished <job>-matched also as <job>-best: its trees judged again
-#    against the better of the parent as it stands and its continuation (tree.judge_against=
-#    best) and Algorithm 1 evaluated again, from the matched run's checkpoints, no training
-#    (scripts/rejudge.py: the matched tree judges after its children's whole budget, so the
-#    replay is what a run with that setting trains and plays).
+#    against the continuation, or the parent as it stands where significantly ahead of it
+#    (tree.judge_against=best), and Algorithm 1 evaluated again, from the matched run's
+#    checkpoints, no training (scripts/rejudge.py: the matched tree judges after its
+#    children's whole budget, so the replay is what a run with that setting trains and plays).
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and

@@ -177,6 +177,33 @@ def test_children_are_judged_against_the_best_continuation_on_their_contexts():
     assert best_alternative(kids, one, parent_id="0") == ("0.c", None)
 
 
+def test_the_parent_ahead_of_its_continuation_by_noise_is_not_the_alternative():
+    """``judge_against: best`` takes the parent as it stands only when it is ahead of its
+    continuation with the weighted difference's 95% interval above 0: 1 ahead in returns
+    that spread by 20 over 50 episodes per child is noise, and the continuation stays;
+    20 ahead is not."""
+    kids = [NodeRecord("0.0", "0", 1, "ppo", n_contexts=30), NodeRecord("0.1", "0", 1, "ppo")]
+    kids[1].n_contexts = 10
+    rng = np.random.default_rng(0)
+
+    def runs(lead: float) -> dict[str, ChildRuns]:
+        out = {}
+        for i, k in enumerate(kids):
+            cont = rng.normal(-200.0, 20.0, 50)
+            root = cont + lead + rng.normal(0.0, 20.0, 50)
+            out[k.node_id] = ChildRuns(child=cont, alternatives={"0": root, "0.c": cont}, seed=i)
+        return out
+
+    close = runs(1.0)
+    score = {
+        a: sum(close[k.node_id].alternatives[a].mean() * k.n_contexts for k in kids)
+        for a in ("0", "0.c")
+    }
+    assert score["0"] > score["0.c"]  # ahead by the point estimate
+    assert best_alternative(kids, close, parent_id="0") == ("0.c", None)
+    assert best_alternative(kids, runs(20.0), parent_id="0") == ("0", None)
+
+
 def test_the_parent_as_it_stands_is_the_alternative_when_its_continuation_got_worse():
     """``judge_against: best``: the no-structure Pendulum's continued root fell behind the
     root itself (more PPO training made it worse), so the children, ahead of the
@@ -345,7 +372,8 @@ def test_no_structure_the_matched_tree_needs_the_better_alternative(ray_local, t
     after their whole budget. Against the continued root alone the split was kept on an
     AMD EPYC (children +66.1 and +36.7, net +51.3 [+41.6, +61.1]): the root got worse with
     more PPO training (training return -197 at 100k env steps, about -270 by 300k). Judged
-    against the better of the root as it stands and its continuation, it is undone."""
+    against the root as it stands where it is significantly ahead of its continuation (here
+    it is, by far), it is undone."""
     data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
     data["tree"] |= {
         "judge_against": "best",
@@ -357,7 +385,7 @@ def test_no_structure_the_matched_tree_needs_the_better_alternative(ray_local, t
     outcome, state, _ = _undone_split(data, run_dir)
     root = state.nodes["0"]
     assert outcome.leaves == 1 and root.judged_against in ("0", "0.c")
-    assert "the better of the parent as it stands" in root.verdict_reason
+    assert "the parent as it stands" in root.verdict_reason
     routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
     assert np.all(routes == "0")
 

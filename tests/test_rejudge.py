@@ -43,7 +43,7 @@ def test_a_replay_under_the_same_alternative_gives_the_stored_verdict(ray_local,
     best = rejudge.rejudge_tree(run_dir, "best")
     (split,) = best.splits
     assert split.now_against in ("0", "0.c")
-    assert "the better of the parent as it stands" in split.verdict.reason
+    assert "the parent as it stands" in split.verdict.reason
     assert best.state.nodes["0"].judged_against == split.now_against
 
 
@@ -88,7 +88,7 @@ def test_an_experiment_replayed_under_its_own_alternative_is_the_stored_one(
 
 
 def test_under_best_contexts_given_back_play_the_chosen_alternative(toy_experiment, tmp_path):
-    """Judged against the better of the parent as it stands and its continuation, the new
+    """Judged against the continuation or the parent as it stands (``best``), the new
     run records ``best``; every leaf that acts with another node acts with the chosen
     alternative, and the fair base's rows are the stored ones."""
     out = tmp_path / "best"

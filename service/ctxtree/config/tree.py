@@ -75,11 +75,13 @@ class TreeConfig(StrictSection):
     stands (the paper's rule, which a child can beat by training alone while the parent
     still learns); "continued", the compute-matched alternative: the parent trained on, on
     all its contexts, for as many env steps as its children spent by then (its
-    continuation); "best", the better of the parent as it stands and its continuation on
-    the children's episodes (each child's mean weighted by its contexts): a split must beat
-    both not training on and training on unsplit, for the continuation alone is the weaker
-    one where more training makes the learner worse. The contexts of undone children go to
-    the alternative judged against; a continuation that serves them trains on with the
+    continuation); "best", the continuation, or the parent as it stands where it is ahead of
+    its continuation on the children's episodes with the 95% interval of the difference
+    (each child's mean weighted by its contexts) above 0: a split must beat both not
+    training on and training on unsplit, for the continuation alone is the weaker one where
+    more training makes the learner worse, and a pick by the point estimate alone takes
+    noise for that where the two are close. The contexts of undone children go to the
+    alternative judged against; a continuation that serves them trains on with the
     undone children's unspent budget."""
     continuations: int = Field(default=1, ge=1, le=4)
     """How many continuations a split trains (``judge_against: continued``), each from the

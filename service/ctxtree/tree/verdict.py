@@ -5,9 +5,9 @@ Ray, nothing recorded; :mod:`ctxtree.tree.prune` plays the episodes and applies 
 The alternative (:func:`best_alternative`) is the candidate with the highest return on the
 children's episodes, each child's mean weighted by its contexts: the best of several
 continuations (a split must beat retraining's luck, not one draw of it; the pick on the same
-episodes only makes the test stricter), or under ``judge_against: best`` the better of the
-parent as it stands and its continuation(s). A child *beats* the alternative when its mean
-return is higher with paired p < ``tree.prune_alpha``.
+episodes only makes the test stricter), or under ``judge_against: best`` the parent as it
+stands where it is significantly ahead of that continuation. A child *beats* the alternative
+when its mean return is higher with paired p < ``tree.prune_alpha``.
 
 The verdict (:func:`judge_split`): under ``undo: whole`` the split pays when some child is
 better than the alternative (``tree.keep_child``: it beats it with p < ``prune_alpha``, or
@@ -70,12 +70,15 @@ class AlternativeChoice(NamedTuple):
 
 
 def best_alternative(
-    kids: list[NodeRecord], runs: dict[str, ChildRuns], *, parent_id: str
+    kids: list[NodeRecord], runs: dict[str, ChildRuns], *, parent_id: str, seed: int = 0
 ) -> AlternativeChoice:
-    """The alternative with the highest return on the children's episodes, each child's
-    mean weighted by its contexts: what the split must beat (``tree.continuations``,
-    ``judge_against: best``). The spread is the continuations' alone (the parent, when a
-    candidate, is not a draw of retraining)."""
+    """What the split must beat: the continuation with the highest return on the children's
+    episodes (each child's mean weighted by its contexts; the best of several under
+    ``tree.continuations``), or the parent as it stands when it is a candidate
+    (``judge_against: best``) and ahead of that continuation with the 95% interval of the
+    weighted difference above 0 (``seed``: its bootstrap's). A pick by the point estimate
+    alone would take noise for a difference where the two are close. The spread is the
+    continuations' alone (the parent is not a draw of retraining)."""
     total = sum(k.n_contexts for k in kids)
     candidates = runs[kids[0].node_id].alternatives
     score = {
@@ -83,9 +86,21 @@ def best_alternative(
         / total
         for alt in candidates
     }
-    best = max(score, key=lambda alt: score[alt])
-    retrained = [v for alt, v in score.items() if alt != parent_id]
-    spread = max(retrained) - min(retrained) if len(retrained) > 1 else None
+    retrained = {alt: v for alt, v in score.items() if alt != parent_id}
+    if not retrained:
+        return AlternativeChoice(parent_id, None)
+    best = max(retrained, key=lambda alt: retrained[alt])
+    spread = max(retrained.values()) - min(retrained.values()) if len(retrained) > 1 else None
+    if parent_id in score:
+        ahead = weighted_net_gain(
+            [
+                runs[k.node_id].alternatives[parent_id] - runs[k.node_id].alternatives[best]
+                for k in kids
+            ],
+            [k.n_contexts / total for k in kids],
+            seed=seed,
+        )
+        best = parent_id if ahead.ci_low > 0 else best
     return AlternativeChoice(best, spread)
 
 
@@ -182,7 +197,7 @@ def _pays(result: PairedComparison, tree: TreeConfig) -> bool:
 
 
 def _alternative(tree: TreeConfig) -> str:
-    return {"continued": "continued parent", "best": "parent or its continuation"}.get(
+    return {"continued": "continued parent", "best": "alternative"}.get(
         tree.judge_against, "parent"
     )
 
@@ -201,20 +216,32 @@ def judge_runs(
 ) -> SplitJudgement:
     """The verdict on a split from its children's and alternatives' returns (pure: nothing
     is recorded; ``scripts/rejudge.py`` replays stored splits with it)."""
-    choice = best_alternative(kids, runs, parent_id=parent_id)
+    choice = best_alternative(
+        kids,
+        runs,
+        parent_id=parent_id,
+        seed=zlib.crc32(f"{job.training.seed}/{parent_id}/alt".encode()),
+    )
     results = {k.node_id: child_result(runs[k.node_id], choice.node_id) for k in kids}
     seed = zlib.crc32(f"{job.training.seed}/{parent_id}/net".encode())
     margin = (choice.spread or 0.0) if job.tree.noise_margin == "spread" else 0.0
     verdict = judge_split(kids, results, job.tree, seed=seed, margin=margin)
-    which = _which_alternative(job.tree, choice, len(runs[kids[0].node_id].alternatives))
+    which = _which_alternative(
+        job.tree, choice, len(runs[kids[0].node_id].alternatives), parent_id=parent_id
+    )
     if which:
         verdict = replace(verdict, reason=f"{verdict.reason}; against {choice.node_id}, {which}")
     return SplitJudgement(choice, results, verdict)
 
 
-def _which_alternative(tree: TreeConfig, choice: AlternativeChoice, candidates: int) -> str:
+def _which_alternative(
+    tree: TreeConfig, choice: AlternativeChoice, candidates: int, *, parent_id: str
+) -> str:
     """The verdict's note on which of several alternatives the split was judged against."""
     spread = f" (spread {choice.spread:.3g})" if choice.spread is not None else ""
+    continued = "continuation" if candidates == 2 else f"best of {candidates - 1} continuations"
+    if tree.judge_against == "best" and choice.node_id == parent_id:
+        return f"the parent as it stands, significantly ahead of its {continued}{spread}"
     if tree.judge_against == "best":
-        return f"the better of the parent as it stands and {candidates - 1} continuation(s){spread}"
+        return f"its {continued}, the parent as it stands not significantly ahead{spread}"
     return f"the best of {candidates} continuations{spread}" if candidates > 1 else ""
