@@ -125,7 +125,8 @@ def _spreads(jobs: list[Path]) -> dict[tuple[str, str], float]:
 
 
 def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
-    """The summary plot and, per tree variant, the normalised IQM over settings and seeds."""
+    """The summary plot and, per tree variant, the normalised IQM over settings and seeds,
+    beside the paper tree's on the same settings (variants ran on fewer of them)."""
     rows, runs = [], {}
     spreads = _spreads(jobs) if jobs else {}
     for job_dir in jobs:
@@ -138,18 +139,28 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
             setting, variant = setting_and_variant(job_dir.name)
             spread = spreads.get((setting, algo), 0.0)
             if setting not in CANNOT_DISCRIMINATE and spread > 0:
-                runs.setdefault(variant, []).append([x / spread for x in d.per_seed])
+                task = [x / spread for x in d.per_seed]
+                runs.setdefault(variant, {})[(setting, algo)] = task
     if not rows:
         return []
     plots.difference_plot(rows, root / "summary.png", title="algo1 - fair F1 base, per setting")
     lines = ["## The answer first", "", "![algo1 - fair F1 base per setting](summary.png)", ""]
+    paper = runs.get("paper", {})
     for variant, tasks in sorted(runs.items()):
-        agg = stratified_bootstrap_iqm(tasks)
-        lines.append(
+        agg = stratified_bootstrap_iqm(list(tasks.values()))
+        line = (
             f"- **{variant} tree**: IQM of (algo1 - fair F1 base) / the setting's spread of "
             f"method means = {agg.value:+.3f} [{agg.low:+.3f}, {agg.high:+.3f}] (stratified "
             f"bootstrap, {agg.n_tasks} settings that can discriminate, {agg.n_runs} runs)"
         )
+        same = [paper[k] for k in tasks if k in paper]
+        if variant != "paper" and same and len(same) < len(paper):
+            ref = stratified_bootstrap_iqm(same)
+            line += (
+                f"; the paper tree on the same {ref.n_tasks} settings: {ref.value:+.3f} "
+                f"[{ref.low:+.3f}, {ref.high:+.3f}]"
+            )
+        lines.append(line)
     return [*lines, ""]
 
 

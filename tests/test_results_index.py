@@ -51,3 +51,37 @@ def test_the_run_column_is_the_exit_status_line_wherever_run_md_has_it(tmp_path)
     assert results_index.run_line(job) == "exit status 0; wall time 2 min"
     (job / "RUN.md").write_text("# how\n\nstill running\n")
     assert results_index.run_line(job) == "still running"
+
+
+def _answer_job(root: Path, name: str, algo1: list[float]) -> Path:
+    """A job directory with what ``answer_lines`` reads: algo1 and the fair base per seed."""
+    job = root / name
+    job.mkdir()
+    rows = [
+        {"algorithm": "ppo", "seed": s, "method": m, "value": v, "p_paired": None, "diff": None}
+        for s, a in enumerate(algo1)
+        for m, v in (("algo1", a), ("base_fair-f1", 0.0))
+    ]
+    pd.DataFrame(rows).to_csv(job / "cells_train.csv", index=False)
+    results = [
+        {"algorithm": "ppo", "method": "algo1", "value": 1.0},
+        {"algorithm": "ppo", "method": "base_fair-f1", "value": 0.0},
+    ]
+    pd.DataFrame(results).to_csv(job / "results_train.csv", index=False)
+    return job
+
+
+def test_a_variant_on_fewer_settings_is_set_beside_the_paper_tree_on_those(tmp_path):
+    """The paper tree ran on two settings, the matched tree on one: the matched tree's line
+    also gives the paper tree's aggregate over that one setting alone."""
+    jobs = [
+        _answer_job(tmp_path, "pend", [1.0, 1.0, 1.0]),
+        _answer_job(tmp_path, "acro", [-1.0, -1.0, -1.0]),
+        _answer_job(tmp_path, "pend-matched", [2.0, 2.0, 2.0]),
+    ]
+    lines = results_index.answer_lines(tmp_path, sorted(jobs))
+    (matched,) = [line for line in lines if line.startswith("- **matched tree**")]
+    (paper,) = [line for line in lines if line.startswith("- **paper tree**")]
+    assert "2 settings" in paper and "the paper tree on the same" not in paper
+    # each setting's spread of method means is 1 (results_train: algo1 1, the fair base 0)
+    assert "= +2.000" in matched and "the paper tree on the same 1 settings: +1.000" in matched
