@@ -8,7 +8,7 @@
 # 2. The seven comparisons (every method, each baseline with the F0 and the F1 critic, both
 #    protocols, training and held-out contexts), 5 training seeds, at that budget per
 #    full-data policy, tree.budget proportional with a floor of a quarter budget per node,
-#    tree.prune on (the default).
+#    the paper's tree (PAPER_TREE: prune on, children judged against the parent as it stands).
 # 3. Prune off, for the jobs in NOPRUNE (the same comparison with tree.prune=false).
 # 4. With EARNED=1, each job also as <job>-earned: the tree whose children earn their budget
 #    (EARNED_TREE below: judged early against the continued parent, partial undo, the net
@@ -29,7 +29,7 @@
 # 8. With MATCHED=1, each job also as <job>-matched: the late tree with the paper's children
 #    (tree.init=scratch, not the continued parent): the paper's tree judged after the whole
 #    budget against the compute-matched alternative; beside the late tree it isolates how the
-#    children start.
+#    children start. With judge_against=best it is ctxtree's default tree (since 2026-12-21).
 # 9. With BEST=1, each finished <job>-matched also as <job>-best: its trees judged again
 #    against the continuation, or the parent as it stands where significantly ahead of it
 #    (tree.judge_against=best), and Algorithm 1 evaluated again, from the matched run's
@@ -74,13 +74,17 @@ declare -A PILOT_JOB=([pendulum]=dummy-pendulum [cartpole]=dummy-cartpole
                       [cartpole500]=dummy-cartpole-500)
 declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000
                         [cartpole500]=300000)
+# The paper's judgement, named in full since the defaults became the matched tree's (2026-12-21):
+# the main run of each job is the paper's tree.
+PAPER_TREE=(--set tree.judge_against=parent --set tree.undo=whole
+            --set tree.keep_child=significant --set tree.net_gain_test=point)
 # The tree whose children earn their budget (docs/method.md, "Children that earn their budget").
 # Its judging point is set apart so that the late tree's command names one (judge_at=1.0).
 # MATCHED_TREE keeps the paper's scratch children, so how children start is set apart too.
 MATCHED_JUDGE=(--set tree.judge_against=continued --set tree.undo=partial
                --set tree.net_gain_test=interval)
 CONTINUED_TREE=(--set tree.init=continue "${MATCHED_JUDGE[@]}")
-EARNED_TREE=("${CONTINUED_TREE[@]}" --set tree.judge_at=0.5)
+EARNED_TREE=("${CONTINUED_TREE[@]}" --set tree.judge_at=0.5 --set tree.keep_child=significant)
 POOLED_TREE=("${EARNED_TREE[@]}" --set tree.keep_child=ahead)
 SPREAD_TREE=("${POOLED_TREE[@]}" --set tree.continuations=2 --set tree.noise_margin=spread)
 LATE_TREE=("${CONTINUED_TREE[@]}" --set tree.keep_child=ahead --set tree.judge_at=1.0)
@@ -244,7 +248,7 @@ for job in "${@:-${ORDER[@]}}"; do
   args=(--set "experiment.seeds=$SEEDS" --set "training.env_steps=$steps"
         --set tree.budget=proportional --set "tree.min_node_steps=$((steps / 4))")
   for kv in ${EXTRA[$job]:-}; do args+=(--set "$kv"); done
-  run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}"
+  run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}" "${PAPER_TREE[@]}"
   if [[ -z ${SKIP_NOPRUNE:-} && " ${NOPRUNE[*]} " == *" $job "* ]]; then
     run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
   fi

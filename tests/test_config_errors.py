@@ -47,11 +47,11 @@ CASES = {
         "contexts.features[0].mu",
     ),
     "judgement without prune": (
-        _set(_set(_pend(), ["tree"], {"prune": False}), ["tree", "keep_child"], "ahead"),
-        "tree.keep_child = 'ahead': needs tree.prune: true",
+        _set(_set(_pend(), ["tree"], {"prune": False}), ["tree", "keep_child"], "significant"),
+        "tree.keep_child = 'significant': needs tree.prune: true",
     ),
     "several continuations judged against the parent": (
-        _set(_pend(), ["tree"], {"continuations": 2}),
+        _set(_pend(), ["tree"], {"continuations": 2, "judge_against": "parent"}),
         "tree.continuations = 2: needs tree.judge_against: continued",
     ),
     "a noise margin without a spread": (

@@ -42,8 +42,13 @@ def test_a_child_beats_its_parent_only_when_better_and_significant():
     assert not beats_parent(cmp(-0.5, 0.001), 0.05)  # significantly worse is not better
 
 
-PAPER_VERDICT = {"undo": "whole", "keep_child": "significant", "net_gain_test": "point"}
-"""The paper tree's verdict rule (today's defaults, pinned: the tests read as that rule)."""
+PAPER_VERDICT = {
+    "judge_against": "parent",
+    "undo": "whole",
+    "keep_child": "significant",
+    "net_gain_test": "point",
+}
+"""The paper tree's verdict rule (no longer the default, pinned: the tests read as that rule)."""
 
 
 def _verdict(*children: tuple[float, int, float], margin: float = 0.0, **tree):
@@ -303,13 +308,16 @@ def _sign_toy() -> JobConfig:
     return parse_job(data)
 
 
-def test_a_split_that_does_not_pay_is_undone_and_the_composite_routes_to_the_parent(
-    ray_local, tmp_path
-):
+def test_a_split_that_does_not_pay_is_undone_and_the_alternative_serves(ray_local, tmp_path):
+    """The default tree on the toy (no split can pay): the children train their whole budget
+    from scratch and are judged against the parent continued for as many env steps (or the
+    parent as it stands where significantly ahead of it); the split is undone and that one
+    serves the root's contexts."""
     run_dir = str(tmp_path / "toy")
     outcome = run_job(_toy(), run_dir)
     state = TreeStore(run_dir).read_tree()
     root, kids = state.nodes["0"], [state.nodes["0.0"], state.nodes["0.1"]]
+    cont = state.nodes["0.c"]
     assert root.split is False and root.split_verdict == Verdict.UNDONE
     assert root.decision().startswith("split undone")
     assert "root is always a candidate" in root.split_reason  # the original decision is kept
@@ -319,10 +327,17 @@ def test_a_split_that_does_not_pay_is_undone_and_the_composite_routes_to_the_par
         assert kid.vs_parent_p is not None and kid.vs_parent_low <= kid.vs_parent_high
         assert not (kid.vs_parent > 0 and kid.vs_parent_p < 0.05)
     assert [n.node_id for n in state.leaves()] == ["0"]
-    assert outcome.leaves == 1 and outcome.env_steps == sum(n.env_steps for n in [root, *kids])
+    assert cont.role == NodeRole.CONTINUATION
+    assert cont.env_steps == pytest.approx(sum(k.env_steps for k in kids), rel=0.1)
+    assert outcome.leaves == 1
+    assert outcome.env_steps == sum(n.env_steps for n in [root, *kids, cont])
+    assert root.judged_against in ("0", "0.c") and "the parent as it stands" in root.verdict_reason
+    actor = state.nodes[root.judged_against]
+    assert root.acts_with == (None if actor is root else "0.c")
     composite = CompositePolicy.load(run_dir)
     contexts = TreeStore(run_dir).read_contexts()
     assert set(composite.router.route_set(contexts).tolist()) == {"0"}
+    assert composite.acting["0"] == actor.checkpoint
     text = render_tree(run_dir)
     assert "pruned" in text and "2 pruned" in text
     # a rerun finds nothing to do and keeps the pruned split
@@ -355,8 +370,9 @@ def test_a_split_that_pays_is_kept(ray_local, tmp_path):
 @pytest.mark.slow
 def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
     """At the job's own budget (100k env steps per node): the structure rule splits the g
-    continuum (silhouette about 0.65), and the split is undone."""
-    job = load_job(JOBS / "no-structure-pendulum.yaml")
+    continuum (silhouette about 0.65), and the paper's rule undoes the split."""
+    paper = [f"tree.{key}={value}" for key, value in PAPER_VERDICT.items()]
+    job = load_job(JOBS / "no-structure-pendulum.yaml", overrides=paper)
     run_dir = str(tmp_path / "flat")
     outcome = run_job(job, run_dir)
     state = TreeStore(run_dir).read_tree()
@@ -368,19 +384,15 @@ def test_no_structure_leaves_the_root_a_leaf(ray_local, tmp_path):
 
 @pytest.mark.slow
 def test_no_structure_the_matched_tree_needs_the_better_alternative(ray_local, tmp_path):
-    """The no-structure Pendulum at its own budget, the paper's scratch children judged
-    after their whole budget. Against the continued root alone the split was kept on an
-    AMD EPYC (children +66.1 and +36.7, net +51.3 [+41.6, +61.1]): the root got worse with
-    more PPO training (training return -197 at 100k env steps, about -270 by 300k). Judged
-    against the root as it stands where it is significantly ahead of its continuation (here
-    it is, by far), it is undone."""
+    """The no-structure Pendulum at its own budget under the default tree: the paper's
+    scratch children judged after their whole budget. Against the continued root alone
+    (``judge_against: continued``) the split was kept on an AMD EPYC (children +66.1 and
+    +36.7, net +51.3 [+41.6, +61.1]): the root got worse with more PPO training (training
+    return -197 at 100k env steps, about -270 by 300k). Judged against the root as it stands
+    where it is significantly ahead of its continuation (``best``, the default; here it is,
+    by far), it is undone."""
     data = yaml.safe_load((JOBS / "no-structure-pendulum.yaml").read_text())
-    data["tree"] |= {
-        "judge_against": "best",
-        "undo": "partial",
-        "keep_child": "ahead",
-        "net_gain_test": "interval",
-    }
+    assert TreeConfig(**data["tree"]).judge_against == "best"
     run_dir = str(tmp_path / "best")
     outcome, state, _ = _undone_split(data, run_dir)
     root = state.nodes["0"]

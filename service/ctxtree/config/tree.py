@@ -35,7 +35,15 @@ class ClusteringConfig(StrictSection):
 
 
 class TreeConfig(StrictSection):
-    """Algorithm 1's tree: split rule, depth, sizes, children's initialisation, budgets."""
+    """Algorithm 1's tree: split rule, depth, sizes, children's initialisation, budgets.
+
+    The defaults are the *matched tree*: the paper's children (from scratch, their whole
+    budget), each split judged against the parent continued for the same env steps (or the
+    parent as it stands where it is significantly ahead of that continuation), so a split
+    stays only where it beat what the same compute bought without it (docs/method.md,
+    "Children that earn their budget"). The paper's own judgement is ``judge_against:
+    parent, undo: whole, keep_child: significant, net_gain_test: point``.
+    """
 
     rule: Literal["paper", "structure"] = "paper"
     """paper: split while the node's silhouette (its members' mean silhouette in the partition
@@ -70,17 +78,17 @@ class TreeConfig(StrictSection):
     the others' contexts go back to the alternative's policy. A split that does not pay is
     undone (children kept as ``pruned``, the node is a leaf again and the composite routes
     to it, or to its continuation)."""
-    judge_against: Literal["parent", "continued", "best"] = "parent"
-    """What a child is judged against (``prune``): "parent", its parent's policy as it
-    stands (the paper's rule, which a child can beat by training alone while the parent
-    still learns); "continued", the compute-matched alternative: the parent trained on, on
-    all its contexts, for as many env steps as its children spent by then (its
-    continuation); "best", the continuation, or the parent as it stands where it is ahead of
-    its continuation on the children's episodes with the 95% interval of the difference
-    (each child's mean weighted by its contexts) above 0: a split must beat both not
-    training on and training on unsplit, for the continuation alone is the weaker one where
-    more training makes the learner worse, and a pick by the point estimate alone takes
-    noise for that where the two are close. The contexts of undone children go to the
+    judge_against: Literal["parent", "continued", "best"] = "best"
+    """What a child is judged against (``prune``): "best" (the default), the continuation,
+    or the parent as it stands where it is ahead of its continuation on the children's
+    episodes with the 95% interval of the difference (each child's mean weighted by its
+    contexts) above 0: a split must beat both not training on and training on unsplit, for
+    the continuation alone is the weaker one where more training makes the learner worse,
+    and a pick by the point estimate alone takes noise for that where the two are close;
+    "continued", the compute-matched alternative alone: the parent trained on, on all its
+    contexts, for as many env steps as its children spent by then (its continuation);
+    "parent", its parent's policy as it stands (the paper's rule, which a child can beat by
+    training alone while the parent still learns). The contexts of undone children go to the
     alternative judged against; a continuation that serves them trains on with the
     undone children's unspent budget."""
     continuations: int = Field(default=1, ge=1, le=4)
@@ -93,20 +101,20 @@ class TreeConfig(StrictSection):
     """Share of a child's budget after which its split is judged (``prune``): 1 judges after
     the full budget; below 1 (early judgement), children train this share, are judged,
     and only the children that pay train the rest of their budget."""
-    undo: Literal["whole", "partial"] = "whole"
-    """whole: a split that pays keeps all its children, one that does not is undone whole
-    (the earlier rule); partial: only the children that are better (``keep_child``) are
-    kept, the others' contexts go back to it."""
-    keep_child: Literal["significant", "ahead"] = "significant"
-    """Which children pay (``prune``): "significant", those that beat the alternative with
-    p < ``prune_alpha`` (the paper's rule, per child); "ahead", those whose mean return is
+    undo: Literal["whole", "partial"] = "partial"
+    """partial (the default): only the children that are better (``keep_child``) are kept,
+    the others' contexts go back to the alternative; whole: a split that pays keeps all its
+    children, one that does not is undone whole (the paper's rule)."""
+    keep_child: Literal["significant", "ahead"] = "ahead"
+    """Which children pay (``prune``): "ahead" (the default), those whose mean return is
     above the alternative's, so that whether the split pays is the net gain's test alone
     (``net_gain_test``, pooled over the children kept: with "interval", a split pays when
-    its gain is significant, though no child alone is)."""
-    net_gain_test: Literal["point", "interval"] = "point"
-    """How the split's net gain must be above 0: its point estimate (the earlier rule) or
-    the lower bound of its 95% interval (stratified paired bootstrap over the children's
-    episodes)."""
+    its gain is significant, though no child alone is); "significant", those that beat the
+    alternative with p < ``prune_alpha`` (the paper's rule, per child)."""
+    net_gain_test: Literal["point", "interval"] = "interval"
+    """How the split's net gain must be above 0: the lower bound of its 95% interval (the
+    default; stratified paired bootstrap over the children's episodes) or its point
+    estimate (the paper's rule)."""
     noise_margin: Literal["none", "spread"] = "none"
     """What the net gain must also exceed (``prune``): nothing, or "spread", the spread of
     the split's continuations (best minus worst, ``continuations`` >= 2): a gain no larger
