@@ -69,12 +69,16 @@ class RejudgedTree(NamedTuple):
     splits: list[Rejudged]
 
 
+def judged_as(job: JobConfig, judge_against: str) -> JobConfig:
+    """``job`` with its splits judged against ``judge_against``."""
+    tree = job.tree.model_copy(update={"judge_against": judge_against})
+    return job.model_copy(update={"tree": tree})
+
+
 def rejudge_tree(tree_dir: Path, judge_against: str) -> RejudgedTree:
     """Every judged split of the tree stored in ``tree_dir``, judged again top-down; a split
     below one undone now is not judged (its nodes leave the tree)."""
-    job = RunDir(str(tree_dir)).read_job()
-    tree = job.tree.model_copy(update={"judge_against": judge_against})
-    job = job.model_copy(update={"tree": tree})
+    job = judged_as(RunDir(str(tree_dir)).read_job(), judge_against)
     store = TreeStore(str(tree_dir))
     state, contexts = store.read_tree(), store.read_contexts()
     name = tree_dir.parent.name if tree_dir.name == "algo1" else tree_dir.name
@@ -169,10 +173,7 @@ def write_experiment(run: Path, out: Path, judge_against: str) -> list[Rejudged]
     if out.exists():
         raise SystemExit(f"{out}: exists; write a rejudged experiment into a new directory")
     stored = RunDir(str(run))
-    job = stored.read_job()
-    job = job.model_copy(
-        update={"tree": job.tree.model_copy(update={"judge_against": judge_against})}
-    )
+    job = judged_as(stored.read_job(), judge_against)
     splits = stored_splits(stored)
     target = RunDir(str(out))
 
