@@ -35,6 +35,9 @@
 #    (tree.judge_against=best), and Algorithm 1 evaluated again, from the matched run's
 #    checkpoints, no training (scripts/rejudge.py: the matched tree judges after its
 #    children's whole budget, so the replay is what a run with that setting trains and plays).
+# 10. With FRESH=1, each job also as <job>-fresh: ctxtree's default tree as it stands (no tree
+#    judgement named on the command line) trained for real on seeds 5-9 (FRESH_SEEDS), which
+#    no variant or default was chosen on: the out-of-sample check of the default.
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and
@@ -57,6 +60,7 @@ cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 RAY_USAGE_STATS_ENABLED=0 PYTHONUNBUFFERED=1
 PY=.venv/bin/python
 SEEDS="[0,1,2,3,4]"
+FRESH_SEEDS="[5,6,7,8,9]"  # step 10: seeds no default was chosen on
 mkdir -p runs/results docs/results/budgets
 
 declare -A FAMILY=(
@@ -273,5 +277,9 @@ for job in "${@:-${ORDER[@]}}"; do
       "${EARNED_METHODS[@]}"
   fi
   if [[ -n ${BEST:-} ]]; then rejudge_and_report "$job"; fi
+  if [[ -n ${FRESH:-} ]]; then
+    run_unless_finished "$job-fresh" "jobs/$job.yaml" "${args[@]}" \
+      --set "experiment.seeds=$FRESH_SEEDS" "${EARNED_METHODS[@]}"
+  fi
 done
 $PY scripts/results_index.py docs/results

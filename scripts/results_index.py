@@ -31,7 +31,7 @@ COLUMNS = HEAD.count("|") - 1
 CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
 """Settings that cannot tell methods apart: a parameter with no effect (LINK_LENGTH_2), or
 every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
-VARIANTS = ("-earned", "-pooled", "-spread", "-late", "-matched", "-best", "-noprune")
+VARIANTS = ("-earned", "-pooled", "-spread", "-late", "-matched", "-best", "-fresh", "-noprune")
 
 
 def _diff(r: pd.DataFrame, m: str) -> str:
@@ -164,6 +164,57 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     return [*lines, ""]
 
 
+def _verdict(cells: pd.DataFrame | None, algo: str) -> str:
+    """algo1 - fair F1 base over the seeds of ``cells``: mean [95%], wins / losses of n."""
+    d = (
+        None
+        if cells is None
+        else next((x for x in answer.differences(cells, algo) if x.method == "algo1"), None)
+    )
+    if d is None:
+        return "-"
+    ci = "" if pd.isna(d.low) else f" [{d.low:,.1f}, {d.high:,.1f}]"
+    return f"{d.mean:,.1f}{ci}, {d.wins} / {d.losses} of {len(d.per_seed)}"
+
+
+def default_lines(jobs: list[Path]) -> list[str]:
+    """The default tree per setting: its replay on the seeds its rule was chosen on
+    (``<job>-best``), its real runs on fresh seeds (``<job>-fresh``), and both together."""
+    by = {setting_and_variant(j.name): j for j in jobs}
+    rows: list[str] = []
+    seeds: dict[str, set[int]] = {"best": set(), "fresh": set()}
+    for (setting, variant), job_dir in sorted(by.items()):
+        if variant != "fresh":
+            continue
+        fresh = pd.read_csv(job_dir / "cells_train.csv")
+        best_dir = by.get((setting, "best"))
+        best = pd.read_csv(best_dir / "cells_train.csv") if best_dir else None
+        disjoint = best is not None and not set(best["seed"]) & set(fresh["seed"])
+        both = pd.concat([best, fresh]) if disjoint else None
+        for algo in fresh["algorithm"].unique():
+            cols = [_verdict(best, algo), _verdict(fresh, algo), _verdict(both, algo)]
+            rows.append(f"| {setting} | {algo} | " + " | ".join(cols) + " |")
+        seeds["fresh"] |= set(fresh["seed"])
+        seeds["best"] |= set() if best is None else set(best["seed"])
+    if not rows:
+        return []
+    named = {k: ", ".join(str(s) for s in sorted(v)) or "none" for k, v in seeds.items()}
+    return [
+        "## The default tree on fresh seeds",
+        "",
+        "algo1 - fair F1 base [95% over seeds], seeds significantly above / below it of n. "
+        f"Replayed (`<job>-best`, seeds {named['best']}): the matched run's trees judged "
+        "again under the default rule, which was chosen on five of these settings' seeds. "
+        f"Fresh (`<job>-fresh`, seeds {named['fresh']}): the default tree trained for real; "
+        "no default was chosen on them.",
+        "",
+        "| setting | alg | replayed | fresh | both |",
+        "|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+
+
 def _algo1(job_dir: Path) -> pd.Series:
     """Per (algorithm, seed): algo1's value on the paired protocol."""
     cells = pd.read_csv(job_dir / "cells_train.csv")
@@ -238,7 +289,7 @@ def main(root: Path) -> None:
         if (p / "cells_train.csv").exists()
         and "algo1" in set(pd.read_csv(p / "results_train.csv")["method"])  # not a pilot
     ]
-    lines += [*answer_lines(root, jobs), HEAD, "|" + "---|" * COLUMNS]
+    lines += [*answer_lines(root, jobs), *default_lines(jobs), HEAD, "|" + "---|" * COLUMNS]
     for job_dir in jobs:
         df = pd.read_csv(job_dir / "results_train.csv")
         run = run_line(job_dir)

@@ -4,13 +4,14 @@ experiment resume on another checkout (runs/ is not committed; the tables are sm
     python scripts/run_tables.py save RUN_DIR DEST [--walls FILE]
     python scripts/run_tables.py restore DEST RUN_DIR [--walls FILE]
 
-``save`` copies the run's top-level files and every *finished* cell (one with all of
-its tables, as the runner decides) without the Tune experiments (``tune/``: checkpoints
-and trial logs), replacing DEST. A cell that is still training is left out, so a resumed
-run trains it again from the start, not from checkpoints that are not there. ``--walls`` copies
-``reproduce.sh``'s wall-time record along; an invocation still running is closed at the time
-of the save (the work after it is not kept). ``restore`` copies DEST back to RUN_DIR, which
-must not exist. The report (``ctxtree report``) needs only the tables.
+``save`` copies the run's top-level files (not its writer's lease) and every *finished*
+cell (one with all of its tables, as the runner decides) without the Tune experiments
+(``tune/``: checkpoints and trial logs), replacing DEST. A cell that is still training is
+left out, so a resumed run trains it again from the start, not from checkpoints that are
+not there. ``--walls`` copies ``reproduce.sh``'s wall-time record along; an invocation still
+running is closed at the time of the save (the work after it is not kept). ``restore``
+copies DEST back to RUN_DIR, which must not exist. The report (``ctxtree report``) needs
+only the tables.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from ctxtree.run_dir import CELL_TABLES
+from ctxtree.run_dir import CELL_TABLES, LEASE_FILE
 
 WALLS = "walls"
 
@@ -38,7 +39,7 @@ def save(run_dir: Path, dest: Path, walls: Path | None) -> int:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     for item in run_dir.iterdir():
-        if item.is_file():
+        if item.is_file() and item.name != LEASE_FILE:  # who writes the run is not a table
             shutil.copy2(item, tmp / item.name)
     cells = [c for c in sorted((run_dir / "cells").glob("*")) if _is_finished_cell(c)]
     for cell in cells:

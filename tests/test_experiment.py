@@ -247,6 +247,17 @@ def test_saved_tables_resume_the_run_and_its_report_on_a_fresh_checkout(experime
     assert not (saved / "cells").exists() and (saved / "job.json").exists()
 
 
+def test_saved_tables_leave_the_writer_s_lease_behind(tmp_path):
+    """A run saved while it trains (``reproduce.sh --save``) holds its writer's lease: who
+    writes a run is not one of its tables."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "job.json").write_text("{}")
+    (run_dir / "lease.json").write_text('{"pid": 1}')
+    assert _run_tables("save", str(run_dir), str(tmp_path / "saved")).returncode == 0
+    assert {p.name for p in (tmp_path / "saved").iterdir()} == {"job.json"}
+
+
 def test_report_of_a_plain_tree_run(experiment, tmp_path):
     run_dir, _ = experiment
     proc = _ctxtree("report", str(run_dir / "cells" / CELL / "algo1"), "--out", str(tmp_path))

@@ -85,3 +85,24 @@ def test_a_variant_on_fewer_settings_is_set_beside_the_paper_tree_on_those(tmp_p
     assert "2 settings" in paper and "the paper tree on the same" not in paper
     # each setting's spread of method means is 1 (results_train: algo1 1, the fair base 0)
     assert "= +2.000" in matched and "the paper tree on the same 1 settings: +1.000" in matched
+
+
+def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp_path):
+    """<job>-fresh (seeds 5, 6) beside <job>-best (seeds 0, 1) and the four seeds together;
+    a setting with no fresh run has no row."""
+    jobs = [
+        _answer_job(tmp_path, "pend-best", [2.0, 4.0]),
+        _answer_job(tmp_path, "acro-best", [1.0, 1.0]),
+    ]
+    fresh = _answer_job(tmp_path, "pend-fresh", [1.0, 3.0])
+    cells = pd.read_csv(fresh / "cells_train.csv")
+    cells.assign(seed=cells["seed"] + 5).to_csv(fresh / "cells_train.csv", index=False)
+    lines = results_index.default_lines([*jobs, fresh])
+    rows = [line for line in lines if line.startswith("| pend")]
+    # replayed: mean 3 +- 12.706 * 1; fresh: 2 +- 12.706; both: mean 2.5, sd 1.291, t3 3.182
+    assert rows == [
+        "| pend | ppo | 3.0 [-9.7, 15.7], 0 / 0 of 2 | 2.0 [-10.7, 14.7], 0 / 0 of 2 "
+        "| 2.5 [0.4, 4.6], 0 / 0 of 4 |"
+    ]
+    assert not [line for line in lines if line.startswith("| acro")]
+    assert "seeds 0, 1)" in lines[2] and "seeds 5, 6)" in lines[2]

@@ -1,6 +1,6 @@
 """Storage faults with real parts: the disk fills up during a run (a small tmpfs, as root in
-CI) -> one ctxtree line, exit 2, every stored file intact; the rerun after space returns
-finishes the tree without retraining what was stored."""
+CI; or a trial told that the disk is full) -> one ctxtree line, exit 2, every stored file
+intact; the rerun after space returns finishes the tree without retraining what was stored."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from ctxtree.faults import FULL_NODES_ENV
+
 from conftest import ctxtree_process, toy_job_file
 
-pytestmark = pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root (CI is)")
+needs_root = pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root (CI is)")
 
 
 @pytest.fixture
@@ -28,6 +30,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mount)], check=False)
 
 
+@needs_root
 def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_disk, tmp_path):
     job = toy_job_file(tmp_path)
     run_dir = small_disk / "run"
@@ -53,3 +56,26 @@ def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_d
     assert (nodes.status == "done").all() and len(nodes) == 3
     assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained
     assert "node 0: training" not in err
+
+
+def test_a_run_stopped_by_a_full_disk_after_its_last_save_is_resumed_whole(tmp_path):
+    """Tune saves the searcher's "finished" with the experiment: a run stopped by a full disk
+    whose experiment state was saved after the tree stopped asking for trials (every time
+    here: the disk is only said to be full, so every save succeeds) still trains the rest."""
+    job = toy_job_file(tmp_path)
+    run_dir = tmp_path / "run"
+    first = ctxtree_process(
+        "run", str(job), "--run-dir", str(run_dir), extra_env={FULL_NODES_ENV: "0.0"}
+    )
+    _, err = first.communicate(timeout=900)
+    assert first.returncode == 2, err[-3000:]
+    assert "storage full" in err and "node 0.0" in err
+    stored = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert stored.loc["0", "status"] == "done" and stored.loc["0.0", "status"] == "pending"
+
+    again = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
+    _, err = again.communicate(timeout=900)
+    assert again.returncode == 0, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
+    assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained

@@ -3,8 +3,9 @@ nodes (one CPU each, as many at once as the cluster has CPUs; Tune runs are neve
 trials).
 
 Two thin adapters connect Tune to the tree they are given (:class:`Algorithm1`): a Searcher
-that proposes what ``tree.next()`` offers as trials, and a Callback that tells the tree which
-trials are live and hands each ended one back. The experiment runs through ``tune.run``, which
+that proposes what ``tree.next()`` offers as trials (in a generator that a resume never takes
+for finished), and a Callback that tells the tree which trials are live and hands each ended
+one back. The experiment runs through ``tune.run``, which
 takes the adapters afresh on every invocation, also when it resumes a killed experiment from
 its saved state (interrupted trials resume from their checkpoints): nothing of the tree is
 pickled into the experiment, and no global connects them.
@@ -21,7 +22,7 @@ import ray
 from ray import tune
 from ray.tune import Callback, ResumeConfig
 from ray.tune.experiment import Trial
-from ray.tune.search import Searcher
+from ray.tune.search import ConcurrencyLimiter, Searcher, SearchGenerator
 
 from ctxtree import console
 from ctxtree.config import JobConfig
@@ -67,6 +68,16 @@ class NodeSearcher(Searcher):
 
     def restore_from_dir(self, checkpoint_dir: str) -> None:
         """See :meth:`save_to_dir`: a resumed experiment reads the tree from the store."""
+
+
+class TreeSearch(SearchGenerator):
+    """Tune's generator of the searcher's trials, except that a resumed experiment is never
+    finished by its saved state: Tune saves "finished" with the experiment, so a run stopped
+    after the searcher's last word (a full disk, a signal) would resume with nothing left to
+    ask for; the tree, read from the store, is what says whether it is finished."""
+
+    def set_state(self, state: dict) -> None:
+        super().set_state({**state, "finished": False})
 
 
 class GrowthCallback(Callback):
@@ -126,17 +137,22 @@ class TuneExecutor:
                 callbacks=callbacks,
                 max_failures=self.job.tree.max_failures,
                 checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
-                search_alg=NodeSearcher(tree),
+                search_alg=tree_search(tree),
                 num_samples=-1,
                 # a node's trial runs in the process of an ended one (no process start per
                 # node: bench/tree_wall.py measured 1.36x -> 1.06x the lower bound)
                 reuse_actors=True,
-                # every CPU busy at once: nodes proposed together start together
-                max_concurrent_trials=max(1, int(ray.cluster_resources().get("CPU", 1))),
                 raise_on_failed_trial=False,
                 # errored trials stay errored: their nodes are stored as failed
                 resume_config=ResumeConfig() if resume else None,
             )
+
+
+def tree_search(tree: Algorithm1) -> TreeSearch:
+    """The tree's searcher, as many trials at once as the cluster has CPUs (nodes proposed
+    together start together)."""
+    cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    return TreeSearch(ConcurrencyLimiter(NodeSearcher(tree), max_concurrent=cpus))
 
 
 def resumable(experiment: str) -> bool:
