@@ -128,6 +128,7 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     """The summary plot and, per tree variant, the normalised IQM over settings and seeds,
     beside the paper tree's on the same settings (variants ran on fewer of them)."""
     rows, runs = [], {}
+    seeds: dict[tuple[str, str, str], frozenset[int]] = {}
     spreads = _spreads(jobs) if jobs else {}
     for job_dir in jobs:
         cells = pd.read_csv(job_dir / "cells_train.csv")
@@ -141,6 +142,7 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
             if setting not in CANNOT_DISCRIMINATE and spread > 0:
                 task = [x / spread for x in d.per_seed]
                 runs.setdefault(variant, {})[(setting, algo)] = task
+                seeds[(variant, setting, algo)] = frozenset(cells["seed"])
     if not rows:
         return []
     plots.difference_plot(rows, root / "summary.png", title="algo1 - fair F1 base, per setting")
@@ -156,8 +158,10 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
         same = [paper[k] for k in tasks if k in paper]
         if variant != "paper" and same and len(same) < len(paper):
             ref = stratified_bootstrap_iqm(same)
+            other = any(seeds[(variant, *k)] != seeds[("paper", *k)] for k in tasks if k in paper)
             line += (
-                f"; the paper tree on the same {ref.n_tasks} settings: {ref.value:+.3f} "
+                f"; the paper tree on the same {ref.n_tasks} settings"
+                f"{', other training seeds' if other else ''}: {ref.value:+.3f} "
                 f"[{ref.low:+.3f}, {ref.high:+.3f}]"
             )
         lines.append(line)

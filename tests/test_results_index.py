@@ -87,6 +87,19 @@ def test_a_variant_on_fewer_settings_is_set_beside_the_paper_tree_on_those(tmp_p
     assert "= +2.000" in matched and "the paper tree on the same 1 settings: +1.000" in matched
 
 
+def test_a_variant_on_other_seeds_says_so_beside_the_paper_tree(tmp_path):
+    jobs = [
+        _answer_job(tmp_path, "pend", [1.0, 1.0, 1.0]),
+        _answer_job(tmp_path, "acro", [-1.0, -1.0, -1.0]),
+        _answer_job(tmp_path, "pend-fresh", [2.0, 2.0, 2.0]),
+    ]
+    cells = pd.read_csv(jobs[2] / "cells_train.csv")
+    cells.assign(seed=cells["seed"] + 5).to_csv(jobs[2] / "cells_train.csv", index=False)
+    lines = results_index.answer_lines(tmp_path, sorted(jobs))
+    (fresh,) = [line for line in lines if line.startswith("- **fresh tree**")]
+    assert "the paper tree on the same 1 settings, other training seeds: +1.000" in fresh
+
+
 def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp_path):
     """<job>-fresh (seeds 5, 6) beside <job>-best (seeds 0, 1) and the four seeds together;
     a setting with no fresh run has no row."""
