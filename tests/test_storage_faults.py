@@ -30,6 +30,17 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mount)], check=False)
 
 
+def _rerun_finishes(job, run_dir, stored: pd.DataFrame) -> str:
+    """The rerun exits 0 with every node done and the stored root not retrained; its stderr."""
+    again = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
+    _, err = again.communicate(timeout=900)
+    assert again.returncode == 0, err[-3000:]
+    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
+    assert (nodes.status == "done").all() and len(nodes) == 3
+    assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained
+    return err
+
+
 @needs_root
 def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_disk, tmp_path):
     job = toy_job_file(tmp_path)
@@ -49,12 +60,7 @@ def test_a_full_disk_stops_the_run_in_one_line_and_the_rerun_finishes_it(small_d
     assert "failed" not in set(stored.status)  # a full disk is not the nodes' fault
 
     subprocess.run(["mount", "-o", "remount,size=64m", str(small_disk)], check=True)
-    again = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
-    _, err = again.communicate(timeout=900)
-    assert again.returncode == 0, err[-3000:]
-    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
-    assert (nodes.status == "done").all() and len(nodes) == 3
-    assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained
+    err = _rerun_finishes(job, run_dir, stored)
     assert "node 0: training" not in err
 
 
@@ -73,9 +79,4 @@ def test_a_run_stopped_by_a_full_disk_after_its_last_save_is_resumed_whole(tmp_p
     stored = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
     assert stored.loc["0", "status"] == "done" and stored.loc["0.0", "status"] == "pending"
 
-    again = ctxtree_process("run", str(job), "--run-dir", str(run_dir))
-    _, err = again.communicate(timeout=900)
-    assert again.returncode == 0, err[-3000:]
-    nodes = pd.read_parquet(run_dir / "nodes.parquet").set_index("node_id")
-    assert (nodes.status == "done").all() and len(nodes) == 3
-    assert nodes.loc["0", "trial_start"] == stored.loc["0", "trial_start"]  # not retrained
+    _rerun_finishes(job, run_dir, stored)
