@@ -249,9 +249,10 @@ for job in "${@:-${ORDER[@]}}"; do
   family=${FAMILY[$job]}
   steps=$(budget_of "$family") || { log "$job: pilot failed"; continue; }
   log "$job: converged budget $steps env steps per full-data policy (pilot-$family)"
-  args=(--set "experiment.seeds=$SEEDS" --set "training.env_steps=$steps"
-        --set tree.budget=proportional --set "tree.min_node_steps=$((steps / 4))")
-  for kv in ${EXTRA[$job]:-}; do args+=(--set "$kv"); done
+  budget=(--set "training.env_steps=$steps" --set tree.budget=proportional
+          --set "tree.min_node_steps=$((steps / 4))")
+  for kv in ${EXTRA[$job]:-}; do budget+=(--set "$kv"); done
+  args=(--set "experiment.seeds=$SEEDS" "${budget[@]}")
   run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}" "${PAPER_TREE[@]}"
   if [[ -z ${SKIP_NOPRUNE:-} && " ${NOPRUNE[*]} " == *" $job "* ]]; then
     run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
@@ -278,8 +279,8 @@ for job in "${@:-${ORDER[@]}}"; do
   fi
   if [[ -n ${BEST:-} ]]; then rejudge_and_report "$job"; fi
   if [[ -n ${FRESH:-} ]]; then
-    run_unless_finished "$job-fresh" "jobs/$job.yaml" "${args[@]}" \
-      --set "experiment.seeds=$FRESH_SEEDS" "${EARNED_METHODS[@]}"
+    run_unless_finished "$job-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
+      "${budget[@]}" "${EARNED_METHODS[@]}"
   fi
 done
 $PY scripts/results_index.py docs/results

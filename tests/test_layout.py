@@ -21,6 +21,7 @@ LAYERS: dict[str, int] = {
     "integrity": 1,
     "lease": 2,
     "run_dir": 1,
+    "storage_errors": 1,
     "ray_session": 1,
     "statistics": 1,
     "envs": 2,

@@ -20,7 +20,8 @@ import pyarrow.fs as pafs
 import pytest
 
 from ctxtree.config import ConfigError
-from ctxtree.run_dir import RETRY_ENV, RunDir, open_run, resolve, retrying
+from ctxtree.run_dir import RunDir, open_run, resolve
+from ctxtree.storage_errors import RETRY_ENV, retrying
 from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.store import TreeStore
 from cuttable_proxy import CuttableProxy

@@ -129,6 +129,18 @@ def test_the_net_gain_interval_refuses_a_gain_within_noise():
     assert "do not gain" in verdict.reason
 
 
+def test_a_net_gain_whose_interval_starts_at_zero_is_undone_and_says_zero():
+    """Children tied with their alternative on all but one episode each (CartPole at its cap):
+    the net gain's interval starts at exactly 0, which is not above 0, and reads "0", not "+0"."""
+    kids = [NodeRecord(f"0.{i}", "0", 1, "ppo", n_contexts=50, vs_parent=0.05) for i in range(2)]
+    ties = np.r_[np.zeros(99), 5.0]
+    results = {k.node_id: ChildResult(PairedComparison(0.05, 0.3, -0.05, 0.15), ties) for k in kids}
+    tree = TreeConfig(**(PAPER_VERDICT | {"net_gain_test": "interval", "keep_child": "ahead"}))
+    verdict = judge_split(kids, results, tree, margin=0.0)
+    assert verdict.net_gain.ci_low == 0 and not verdict.pays
+    assert "(net +0.05 [0, +" in verdict.reason and "+0 " not in verdict.reason, verdict.reason
+
+
 def test_children_ahead_pay_together_when_their_pooled_gain_is_significant():
     """Dummy-CartPole-500 seed 2 (+3.4 and +4.3, neither significant alone): undone by the
     per-child test, kept when the pooled net gain's interval decides; a child behind its

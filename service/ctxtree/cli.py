@@ -104,7 +104,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ctxtree.interrupts import Interrupted, catching
     from ctxtree.job import load_job
     from ctxtree.lease import holding
-    from ctxtree.run_dir import StorageFull, StorageUnavailable, storage_fault
+    from ctxtree.storage_errors import StorageFull, StorageUnavailable, storage_fault
 
     job = load_job(args.job, overrides=args.set)
     run_dir = args.run_dir or f"runs/{job.name}"
@@ -265,6 +265,22 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("job", help="job YAML file")
     p.add_argument("--out", required=True, help="output Parquet file")
     p.set_defaults(func=_cmd_contexts)
+    _add_train(sub)
+    _add_run(sub)
+    p = sub.add_parser("report", help="write a run's report (tables, plots, index.html)")
+    p.add_argument("run_dir", help="run directory (an experiment or a single tree)")
+    p.add_argument("--out", help="report directory (default: RUN_DIR/report)")
+    p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("tree", help="print a run's cluster tree")
+    p.add_argument("run_dir", help="run directory or URI")
+    p.set_defaults(func=_cmd_tree)
+    _add_status(sub)
+    _add_serve(sub)
+    return parser
+
+
+def _add_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``ctxtree train``: one policy on all of a job's contexts."""
     p = sub.add_parser("train", help="train one contextual policy on all of a job's contexts")
     p.add_argument("job", help="job YAML file")
     p.add_argument("--out", required=True, help="output directory (checkpoint, history, ...)")
@@ -274,6 +290,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=50, help="greedy episodes at the end")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_train)
+
+
+def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``ctxtree run``: Algorithm 1 or the comparison, resumable."""
     p = sub.add_parser(
         "run", help="run Algorithm 1 (or, with an experiment section, the comparison); resumable"
     )
@@ -287,13 +307,10 @@ def _parser() -> argparse.ArgumentParser:
         help="take the run directory's lease from a writer that still holds it",
     )
     p.set_defaults(func=_cmd_run)
-    p = sub.add_parser("report", help="write a run's report (tables, plots, index.html)")
-    p.add_argument("run_dir", help="run directory (an experiment or a single tree)")
-    p.add_argument("--out", help="report directory (default: RUN_DIR/report)")
-    p.set_defaults(func=_cmd_report)
-    p = sub.add_parser("tree", help="print a run's cluster tree")
-    p.add_argument("run_dir", help="run directory or URI")
-    p.set_defaults(func=_cmd_tree)
+
+
+def _add_status(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``ctxtree status``: the nodes' states, once or watched."""
     p = sub.add_parser("status", help="which nodes are done, running, pending or failed")
     p.add_argument("run_dir", help="run directory or URI")
     p.add_argument("--json", action="store_true", help="one JSON object per node")
@@ -307,6 +324,10 @@ def _parser() -> argparse.ArgumentParser:
         help="refresh every SECONDS (default 2) until the run has finished; Ctrl-C stops",
     )
     p.set_defaults(func=_cmd_status)
+
+
+def _add_serve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``ctxtree serve``: the composite policy over HTTP."""
     p = sub.add_parser("serve", help="serve a run's composite policy over HTTP (Ray Serve)")
     p.add_argument("run_dir", help="run directory or URI of a finished run")
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
@@ -321,7 +342,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--replicas", type=int, default=1, help="server processes (Ray Serve)")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
     p.set_defaults(func=_cmd_serve)
-    return parser
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:

@@ -27,6 +27,14 @@ class Estimate:
     se: float
 
 
+def signed(x: float | None) -> str:
+    """``x`` to 3 significant digits with its sign, an exact zero as "0" (an interval's bound
+    at 0 is not above 0, and "+0" reads as if it were), a missing value as "-"."""
+    if x is None:
+        return "-"
+    return "0" if x == 0 else f"{x:+.3g}"
+
+
 def mean_se(returns: ArrayLike) -> Estimate:
     """Mean and standard error (ddof=1) of episode returns."""
     x = np.asarray(returns, dtype=np.float64)

@@ -25,14 +25,30 @@ def hyperparameter_lines(job: JobConfig) -> list[str]:
 
 def job_summary(job: JobConfig) -> str:
     """Job name, env, context features with their laws, transformations, groups, training."""
-    c, t = job.contexts, job.training
+    t = job.training
     lines = [
         f"job        {job.name}  (config hash {settings_hash(job)}, resolved settings included)",
         f"env        {job.env.family}"
         + f", max {job.env.max_episode_steps or family_spec(job.env.family).episode_steps} steps"
         + f" ({family_spec(job.env.family).summary})",
-        f"contexts   N = {c.n}, seed {c.seed}, {len(c.features)} observed features",
+        *_context_lines(job),
+        f"training   {t.algorithm}, {t.env_steps} env steps per policy, critic {t.architecture},"
+        f" seed {t.seed}",
+        *_tree_lines(job),
+        *hyperparameter_lines(job),
+        *_experiment_lines(job),
     ]
+    if job.tracking is not None:
+        track = job.tracking
+        where, project = track.uri or "its default", track.project or job.name
+        lines.append(f"tracking   {track.logger} ({where}), project {project}")
+    return "\n".join(lines)
+
+
+def _context_lines(job: JobConfig) -> list[str]:
+    """The context set: its features with their laws, transformations, fixed values, groups."""
+    c = job.contexts
+    lines = [f"contexts   N = {c.n}, seed {c.seed}, {len(c.features)} observed features"]
     for f in c.features:
         target = f" -> {f.target}" if f.target else ""
         laws = "; ".join(_dist(r) for r in f.ranges)
@@ -48,12 +64,13 @@ def job_summary(job: JobConfig) -> str:
             sizes[g.label] = sizes.get(g.label, 0) + g.ids[1] - g.ids[0] + 1
         groups = ", ".join(f"{label} ({size})" for label, size in sizes.items())
         lines.append(f"groups     {groups}")
-    lines.append(
-        f"training   {t.algorithm}, {t.env_steps} env steps per policy, critic {t.architecture},"
-        f" seed {t.seed}"
-    )
+    return lines
+
+
+def _tree_lines(job: JobConfig) -> list[str]:
+    """The tree's split rule and budget, and how a split is judged."""
     tree = job.tree
-    lines.append(
+    lines = [
         f"tree       rule {tree.rule}, max depth {tree.max_depth}, budget {tree.budget}"
         + (f" (floor {tree.min_node_steps})" if tree.budget == "proportional" else "")
         + f", min cluster {tree.min_cluster_size}, clustering {job.clustering.method}"
@@ -63,7 +80,7 @@ def job_summary(job: JobConfig) -> str:
             if tree.prune
             else "prune off"
         )
-    )
+    ]
     if tree.prune:
         lines.append(
             f"judgement  against the "
@@ -73,24 +90,22 @@ def job_summary(job: JobConfig) -> str:
             + (" above the continuations' spread" if tree.noise_margin == "spread" else "")
             + f", children start from {tree.init}"
         )
-    lines += hyperparameter_lines(job)
-    if job.experiment is not None:
-        from ctxtree.experiments.runner import cells_of, methods_of
+    return lines
 
-        e = job.experiment
-        lines.append(
-            f"experiment {', '.join(methods_of(job))}; {len(cells_of(job))} cell(s): "
-            + ", ".join(c.name for c in cells_of(job))
-        )
-        lines.append(
-            f"           {e.episodes} paired episodes, n_mc {e.n_mc} per policy"
-            f"{', held-out contexts' if e.held_out else ''}"
-        )
-    if job.tracking is not None:
-        track = job.tracking
-        where, project = track.uri or "its default", track.project or job.name
-        lines.append(f"tracking   {track.logger} ({where}), project {project}")
-    return "\n".join(lines)
+
+def _experiment_lines(job: JobConfig) -> list[str]:
+    """The experiment's methods, cells and evaluation, if the job has one."""
+    if job.experiment is None:
+        return []
+    from ctxtree.experiments.runner import cells_of, methods_of
+
+    e = job.experiment
+    return [
+        f"experiment {', '.join(methods_of(job))}; {len(cells_of(job))} cell(s): "
+        + ", ".join(c.name for c in cells_of(job)),
+        f"           {e.episodes} paired episodes, n_mc {e.n_mc} per policy"
+        f"{', held-out contexts' if e.held_out else ''}",
+    ]
 
 
 def _alternative(judge_against: str, continuations: int) -> str:

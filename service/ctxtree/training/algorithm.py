@@ -102,25 +102,8 @@ def build_algorithm_config(
     if algorithm is not None:
         training = training.model_copy(update={"algorithm": algorithm})
     hyper = resolve_hyperparameters(training, job.env.family)
-    cfg = ALGORITHM_CONFIGS[training.algorithm]()
     cfg = (
-        cfg.environment(
-            register_envs(),
-            env_config=env_config(
-                family=job.env.family,
-                contexts=contexts,
-                max_episode_steps=job.env.max_episode_steps,
-            ),
-        )
-        .env_runners(
-            num_env_runners=training.num_env_runners,
-            num_cpus_per_env_runner=training.resources.cpus_per_env_runner,
-            num_envs_per_env_runner=hyper.num_envs_per_env_runner,
-            rollout_fragment_length="auto",
-            # the env creator builds the vector env itself (numpy for the classic families)
-            gym_env_vectorize_mode="vector_entry_point",
-            env_runner_cls=BulkEnvRunner,
-        )
+        _sampling(ALGORITHM_CONFIGS[training.algorithm](), job=job, contexts=contexts, hyper=hyper)
         .learners(
             num_learners=training.resources.num_learners,
             num_gpus_per_learner=training.resources.gpus_per_learner,
@@ -146,6 +129,26 @@ def build_algorithm_config(
     _greedy_evaluation(cfg)
     _hyperparameters(cfg, hyper, training.algorithm)
     return cfg
+
+
+def _sampling(
+    cfg: AlgorithmConfig, *, job: JobConfig, contexts: ContextSet, hyper: ResolvedHyperparameters
+) -> AlgorithmConfig:
+    """The env and its runners: the job's vector env over ``contexts``, sampled in bulk."""
+    return cfg.environment(
+        register_envs(),
+        env_config=env_config(
+            family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
+        ),
+    ).env_runners(
+        num_env_runners=job.training.num_env_runners,
+        num_cpus_per_env_runner=job.training.resources.cpus_per_env_runner,
+        num_envs_per_env_runner=hyper.num_envs_per_env_runner,
+        rollout_fragment_length="auto",
+        # the env creator builds the vector env itself (numpy for the classic families)
+        gym_env_vectorize_mode="vector_entry_point",
+        env_runner_cls=BulkEnvRunner,
+    )
 
 
 def _greedy_evaluation(cfg: AlgorithmConfig) -> None:

@@ -12,6 +12,7 @@ import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -20,10 +21,13 @@ from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.training import Algorithm as AlgorithmName
 from ctxtree.config.training import Architecture
 from ctxtree.envs import env_config, make_env
-from ctxtree.envs.contexts import sample_contexts
+from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
 from ctxtree.run_dir import write_parquet
 from ctxtree.training.policy import GreedyPolicy, greedy_returns
+
+if TYPE_CHECKING:
+    from ctxtree.training.algorithm import TrainResult
 
 
 @dataclass(frozen=True)
@@ -95,68 +99,19 @@ def _check_out(out: Path) -> None:
 
 def train_single_policy(request: TrainRequest) -> TrainSummary:
     """Train, checkpoint and greedily evaluate one policy on all of the job's contexts."""
-    import ray
-
-    from ctxtree.training.algorithm import (
-        build_algorithm_config,
-        check_algorithm_config,
-        learner_embeddings,
-        train_policy,
-    )
-    from ctxtree.training.resources import require_cluster_fits
-
     job, out = request.job, Path(request.out)
     _check_out(out)
     contexts = sample_contexts(job.contexts)
-    check_algorithm_config(job, contexts)
-    start_ray(request.address)
-    require_cluster_fits(job, contexts, ray.cluster_resources())
     architecture = request.architecture or job.training.architecture
     algorithm = request.algorithm or job.training.algorithm
-    config = build_algorithm_config(
-        job=job, contexts=contexts, architecture=architecture, algorithm=algorithm
-    )
     budget = request.env_steps or job.training.env_steps
-    print(
-        f"training {algorithm}/{architecture} on {len(contexts)} contexts of {job.name}, "
-        f"{budget} env steps",
-        file=sys.stderr,
+    result = _train_and_save(
+        request, contexts=contexts, algorithm=algorithm, architecture=architecture, budget=budget
     )
-    algo = config.build_algo()
-    try:
-        result = train_policy(algo, env_steps=budget, progress=_progress)
-        out.mkdir(parents=True, exist_ok=True)
-        ckpt = out / "checkpoint"
-        algo.save_to_path(ckpt.resolve())
-        if architecture == "f1":
-            emb = learner_embeddings(algo, contexts.observed)
-            table = pa.table(
-                {
-                    "context_id": pa.array(contexts.ids),
-                    "embedding": pa.array(list(emb), pa.list_(pa.float32())),
-                }
-            )
-            write_parquet(out / "embeddings.parquet", table)
-    finally:
-        algo.stop()
     write_parquet(out / "contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job.name}))
-    with (out / "history.csv").open("w") as fh:
-        fh.write("iteration,env_steps,return_mean,wall_s\n")
-        for row in result.history:
-            fh.write(
-                f"{int(row['iteration'])},{int(row['env_steps'])},"
-                f"{row['return_mean']},{row['wall_s']:.3f}\n"
-            )
-    env = make_env(
-        env_config(
-            family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
-        )
-    )
-    returns = greedy_returns(
-        GreedyPolicy.load(ckpt),
-        env,
-        episodes=request.eval_episodes,
-        seed=job.training.seed + 10_000,
+    _write_history(out / "history.csv", result.history)
+    returns = _greedy_eval(
+        job, contexts=contexts, ckpt=out / "checkpoint", episodes=request.eval_episodes
     )
     summary = TrainSummary(
         job=job.name,
@@ -170,7 +125,80 @@ def train_single_policy(request: TrainRequest) -> TrainSummary:
         eval_return_mean=float(returns.mean()),
         eval_return_se=float(returns.std(ddof=1) / np.sqrt(len(returns))),
         eval_episodes=len(returns),
-        checkpoint=str(ckpt),
+        checkpoint=str(out / "checkpoint"),
     )
     (out / "summary.json").write_text(json.dumps(asdict(summary), indent=2) + "\n")
     return summary
+
+
+def _train_and_save(
+    request: TrainRequest,
+    *,
+    contexts: ContextSet,
+    algorithm: AlgorithmName,
+    architecture: Architecture,
+    budget: int,
+) -> TrainResult:
+    """Check the job fits, train for ``budget`` env steps, save the checkpoint and phi_c."""
+    import ray
+
+    from ctxtree.training.algorithm import (
+        build_algorithm_config,
+        check_algorithm_config,
+        learner_embeddings,
+        train_policy,
+    )
+    from ctxtree.training.resources import require_cluster_fits
+
+    job, out = request.job, Path(request.out)
+    check_algorithm_config(job, contexts)
+    start_ray(request.address)
+    require_cluster_fits(job, contexts, ray.cluster_resources())
+    config = build_algorithm_config(
+        job=job, contexts=contexts, architecture=architecture, algorithm=algorithm
+    )
+    print(
+        f"training {algorithm}/{architecture} on {len(contexts)} contexts of {job.name}, "
+        f"{budget} env steps",
+        file=sys.stderr,
+    )
+    algo = config.build_algo()
+    try:
+        result = train_policy(algo, env_steps=budget, progress=_progress)
+        out.mkdir(parents=True, exist_ok=True)
+        algo.save_to_path((out / "checkpoint").resolve())
+        if architecture == "f1":
+            emb = learner_embeddings(algo, contexts.observed)
+            table = pa.table(
+                {
+                    "context_id": pa.array(contexts.ids),
+                    "embedding": pa.array(list(emb), pa.list_(pa.float32())),
+                }
+            )
+            write_parquet(out / "embeddings.parquet", table)
+    finally:
+        algo.stop()
+    return result
+
+
+def _write_history(path: Path, history: list[dict[str, float]]) -> None:
+    """Per iteration: env steps, smoothed return and wall time, as CSV."""
+    with path.open("w") as fh:
+        fh.write("iteration,env_steps,return_mean,wall_s\n")
+        for row in history:
+            fh.write(
+                f"{int(row['iteration'])},{int(row['env_steps'])},"
+                f"{row['return_mean']},{row['wall_s']:.3f}\n"
+            )
+
+
+def _greedy_eval(job: JobConfig, *, contexts: ContextSet, ckpt: Path, episodes: int) -> np.ndarray:
+    """Greedy returns of the saved policy on the job's contexts, seeded apart from training."""
+    env = make_env(
+        env_config(
+            family=job.env.family, contexts=contexts, max_episode_steps=job.env.max_episode_steps
+        )
+    )
+    return greedy_returns(
+        GreedyPolicy.load(ckpt), env, episodes=episodes, seed=job.training.seed + 10_000
+    )

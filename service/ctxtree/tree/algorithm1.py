@@ -24,7 +24,7 @@ from ray.train import Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.run_dir import storage_fault
+from ctxtree.storage_errors import storage_fault
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition, partition
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, continuation_id

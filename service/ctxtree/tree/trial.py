@@ -257,6 +257,24 @@ def _report(
         session.report({**metrics, "now": time.time()}, None)
 
 
+def _starting_point(
+    algo: Algorithm, *, plan: TrialPlan, session: TrialSession
+) -> list[dict[str, float]]:
+    """Load where ``algo`` starts (this trial's own checkpoint after an interruption, the
+    checkpoint the plan continues, or the parent's weights); returns the curve so far."""
+    checkpoint = session.checkpoint()
+    if checkpoint is not None:
+        algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
+        return read_curve(checkpoint)
+    if plan.restore_from:
+        fs, inside = require_checkpoint(plan.restore_from)
+        algo.restore_from_path(inside, filesystem=fs)
+        return read_curve(Checkpoint(inside, filesystem=fs)) if plan.own_curve else []
+    if plan.parent_checkpoint:
+        _init_from_parent(algo, plan.parent_checkpoint)
+    return []
+
+
 def train_node(
     config: dict[str, Any],
     *,
@@ -295,19 +313,8 @@ def train_node(
         architecture=plan.architecture,
         seed=plan.seed,
     ).build_algo()
-    curve: list[dict[str, float]] = []
     try:
-        checkpoint = session.checkpoint()
-        if checkpoint is not None:
-            algo.restore_from_path(checkpoint.path, filesystem=checkpoint.filesystem)
-            curve = read_curve(checkpoint)
-        elif plan.restore_from:
-            fs, inside = require_checkpoint(plan.restore_from)
-            algo.restore_from_path(inside, filesystem=fs)
-            if plan.own_curve:
-                curve = read_curve(Checkpoint(inside, filesystem=fs))
-        elif plan.parent_checkpoint:
-            _init_from_parent(algo, plan.parent_checkpoint)
+        curve = _starting_point(algo, plan=plan, session=session)
         earlier = len(curve)
         extra["train_start"] = time.time()  # the node's overhead ends here and resumes at train_end
 

@@ -14,7 +14,7 @@ import traceback
 from collections.abc import Iterator
 
 from ctxtree.console import LOGGER
-from ctxtree.run_dir import storage_fault
+from ctxtree.storage_errors import storage_fault
 
 CONSEQUENCES = ("Trials did not complete",)
 """Tune's summary lines that, after a storage fault, only repeat it."""

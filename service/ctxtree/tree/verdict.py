@@ -29,7 +29,7 @@ import numpy as np
 
 from ctxtree.config import JobConfig
 from ctxtree.config.tree import TreeConfig
-from ctxtree.statistics import PairedComparison, paired_comparison, weighted_net_gain
+from ctxtree.statistics import PairedComparison, paired_comparison, signed, weighted_net_gain
 from ctxtree.tree.node import NodeRecord
 
 
@@ -167,6 +167,7 @@ def judge_split(
         seed=seed,
     )
     bound = gain.mean_difference if tree.net_gain_test == "point" else gain.ci_low
+    net = f"{signed(gain.mean_difference)} [{signed(gain.ci_low)}, {signed(gain.ci_high)}]"
     if not kept:
         best = max(kids, key=lambda k: results[k.node_id].comparison.mean_difference)
         top = results[best.node_id].comparison
@@ -178,12 +179,9 @@ def judge_split(
     elif bound <= margin:
         kept = []
         beyond = f" beyond the continuations' spread {margin:.3g}" if margin else ""
-        reason = (
-            f"the children do not gain on this node's contexts{beyond} (net "
-            f"{gain.mean_difference:+.3g} [{gain.ci_low:+.3g}, {gain.ci_high:+.3g}])"
-        )
+        reason = f"the children do not gain on this node's contexts{beyond} (net {net})"
     else:
-        reason = f"net gain {gain.mean_difference:+.3g} [{gain.ci_low:+.3g}, {gain.ci_high:+.3g}]"
+        reason = f"net gain {net}"
     kept_ids = tuple(k.node_id for k in kept)
     undone = tuple(k.node_id for k in kids if k.node_id not in kept_ids)
     return SplitVerdict(kept=kept_ids, undone=undone, net_gain=gain, reason=reason)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from ctxtree.statistics import signed
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.store import TreeState, TreeStore
 
@@ -12,8 +13,8 @@ def _vs_parent(node: NodeRecord) -> str:
     if node.vs_parent is None:
         return ""
     return (
-        f" [vs parent {node.vs_parent:+.3g} ({node.vs_parent_low:+.3g}, "
-        f"{node.vs_parent_high:+.3g}), p {node.vs_parent_p:.3g}]"
+        f" [vs parent {signed(node.vs_parent)} ({signed(node.vs_parent_low)}, "
+        f"{signed(node.vs_parent_high)}), p {node.vs_parent_p:.3g}]"
     )
 
 
@@ -33,7 +34,7 @@ def _line(node: NodeRecord) -> str:
     what += _vs_parent(node)
     if node.net_gain is not None:
         low, high = node.net_gain_low, node.net_gain_high
-        what += f" [net gain {node.net_gain:+.3g} ({low:+.3g}, {high:+.3g})]"
+        what += f" [net gain {signed(node.net_gain)} ({signed(low)}, {signed(high)})]"
     return f"{node.n_contexts:6d} ctx  {node.env_steps:8d} steps  return {ret_s}  {what}"
 
 
