@@ -153,19 +153,23 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
         line = (
             f"- **{variant} tree**: IQM of (algo1 - fair F1 base) / the setting's spread of "
             f"method means = {agg.value:+.3f} [{agg.low:+.3f}, {agg.high:+.3f}] (stratified "
-            f"bootstrap, {agg.n_tasks} settings that can discriminate, {agg.n_runs} runs)"
+            f"bootstrap, {_settings(agg.n_tasks)} that can discriminate, {agg.n_runs} runs)"
         )
         same = [paper[k] for k in tasks if k in paper]
         if variant != "paper" and same and len(same) < len(paper):
             ref = stratified_bootstrap_iqm(same)
             other = any(seeds[(variant, *k)] != seeds[("paper", *k)] for k in tasks if k in paper)
             line += (
-                f"; the paper tree on the same {ref.n_tasks} settings"
+                f"; the paper tree on the same {_settings(ref.n_tasks)}"
                 f"{', other training seeds' if other else ''}: {ref.value:+.3f} "
                 f"[{ref.low:+.3f}, {ref.high:+.3f}]"
             )
         lines.append(line)
     return [*lines, ""]
+
+
+def _settings(n: int) -> str:
+    return f"{n} setting" if n == 1 else f"{n} settings"
 
 
 def _verdict(cells: pd.DataFrame | None, algo: str) -> str:

@@ -84,7 +84,7 @@ def test_a_variant_on_fewer_settings_is_set_beside_the_paper_tree_on_those(tmp_p
     (paper,) = [line for line in lines if line.startswith("- **paper tree**")]
     assert "2 settings" in paper and "the paper tree on the same" not in paper
     # each setting's spread of method means is 1 (results_train: algo1 1, the fair base 0)
-    assert "= +2.000" in matched and "the paper tree on the same 1 settings: +1.000" in matched
+    assert "= +2.000" in matched and "the paper tree on the same 1 setting: +1.000" in matched
 
 
 def test_a_variant_on_other_seeds_says_so_beside_the_paper_tree(tmp_path):
@@ -97,7 +97,7 @@ def test_a_variant_on_other_seeds_says_so_beside_the_paper_tree(tmp_path):
     cells.assign(seed=cells["seed"] + 5).to_csv(jobs[2] / "cells_train.csv", index=False)
     lines = results_index.answer_lines(tmp_path, sorted(jobs))
     (fresh,) = [line for line in lines if line.startswith("- **fresh tree**")]
-    assert "the paper tree on the same 1 settings, other training seeds: +1.000" in fresh
+    assert "the paper tree on the same 1 setting, other training seeds: +1.000" in fresh
 
 
 def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp_path):
