@@ -38,6 +38,8 @@
 # 10. With FRESH=1, each job also as <job>-fresh: ctxtree's default tree as it stands (no tree
 #    judgement named on the command line) trained for real on seeds 5-9 (FRESH_SEEDS), which
 #    no variant or default was chosen on: the out-of-sample check of the default.
+# 11. With PAPER_FRESH=1, each job also as <job>-paper-fresh: the paper's tree (PAPER_TREE) on
+#    the same fresh seeds, so that the default is set beside it out of sample too.
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and
@@ -281,6 +283,10 @@ for job in "${@:-${ORDER[@]}}"; do
   if [[ -n ${FRESH:-} ]]; then
     run_unless_finished "$job-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
       "${budget[@]}" "${EARNED_METHODS[@]}"
+  fi
+  if [[ -n ${PAPER_FRESH:-} ]]; then
+    run_unless_finished "$job-paper-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
+      "${budget[@]}" "${PAPER_TREE[@]}" "${EARNED_METHODS[@]}"
   fi
 done
 $PY scripts/results_index.py docs/results

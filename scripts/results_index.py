@@ -31,7 +31,7 @@ COLUMNS = HEAD.count("|") - 1
 CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
 """Settings that cannot tell methods apart: a parameter with no effect (LINK_LENGTH_2), or
 every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
-VARIANTS = ("-earned", "-pooled", "-spread", "-late", "-matched", "-best", "-fresh", "-noprune")
+VARIANTS = ("-paper-fresh", "-earned", "-pooled", "-spread", "-late", "-matched", "-best", "-fresh", "-noprune")
 
 
 def _diff(r: pd.DataFrame, m: str) -> str:
@@ -187,7 +187,8 @@ def _verdict(cells: pd.DataFrame | None, algo: str) -> str:
 
 def default_lines(jobs: list[Path]) -> list[str]:
     """The default tree per setting: its replay on the seeds its rule was chosen on
-    (``<job>-best``), its real runs on fresh seeds (``<job>-fresh``), and both together."""
+    (``<job>-best``), its real runs on fresh seeds (``<job>-fresh``), both together, and the
+    paper's tree on the fresh seeds (``<job>-paper-fresh``) where it ran."""
     by = {setting_and_variant(j.name): j for j in jobs}
     rows: list[str] = []
     seeds: dict[str, set[int]] = {"best": set(), "fresh": set()}
@@ -199,8 +200,11 @@ def default_lines(jobs: list[Path]) -> list[str]:
         best = pd.read_csv(best_dir / "cells_train.csv") if best_dir else None
         disjoint = best is not None and not set(best["seed"]) & set(fresh["seed"])
         both = pd.concat([best, fresh]) if disjoint else None
+        paper_dir = by.get((setting, "paper-fresh"))
+        paper = pd.read_csv(paper_dir / "cells_train.csv") if paper_dir else None
         for algo in fresh["algorithm"].unique():
             cols = [_verdict(best, algo), _verdict(fresh, algo), _verdict(both, algo)]
+            cols.append(_verdict(paper, algo) if paper is not None else "not run")
             rows.append(f"| {setting} | {algo} | " + " | ".join(cols) + " |")
         seeds["fresh"] |= set(fresh["seed"])
         seeds["best"] |= set() if best is None else set(best["seed"])
@@ -214,10 +218,11 @@ def default_lines(jobs: list[Path]) -> list[str]:
         f"Replayed (`<job>-best`, seeds {named['best']}): the matched run's trees judged "
         "again under the default rule, which was chosen on five of these settings' seeds. "
         f"Fresh (`<job>-fresh`, seeds {named['fresh']}): the default tree trained for real; "
-        "no default was chosen on them.",
+        "no default was chosen on them. The paper tree, fresh (`<job>-paper-fresh`): the "
+        "paper's tree trained on the same fresh seeds, against its own fair F1 base.",
         "",
-        "| setting | alg | replayed | fresh | both |",
-        "|---|---|---|---|---|",
+        "| setting | alg | replayed | fresh | both | the paper tree, fresh |",
+        "|---|---|---|---|---|---|",
         *rows,
         "",
     ]
