@@ -531,3 +531,15 @@ def test_no_structure_two_continuations_show_the_gain_is_retraining_luck(ray_loc
     assert root.acts_with == root.judged_against and outcome.leaves == 1
     routes = CompositePolicy.load(run_dir).router.route_set(TreeStore(run_dir).read_contexts())
     assert np.all(routes == "0")
+
+
+def test_the_report_writes_a_net_gain_bound_at_zero_as_zero():
+    """The report's net-gain line gives a bound at exactly 0 as 0: "+0" reads as above it."""
+    state = TreeState()
+    root = NodeRecord("0", None, 0, "ppo", "done", 100, env_steps=10)
+    root.net_gain, root.net_gain_low, root.net_gain_high = 1.03, 0.0, 2.61
+    state.nodes["0"] = root
+    kid = NodeRecord("0.0", "0", 1, "ppo", "done", 50, env_steps=5, vs_parent=4.13)
+    kid.vs_parent_low, kid.vs_parent_high, kid.vs_parent_p = 0.0, 10.4, 0.16
+    state.nodes["0.0"] = kid
+    assert "0: +1.03 [0, +2.61]." in prune_summary(state)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ctxtree.experiments.markdown import md_table
+from ctxtree.statistics import signed
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.store import TreeState
 from ctxtree.tree.verdict import net_gain
@@ -62,7 +63,7 @@ def _fate(node: NodeRecord) -> str:
 def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -> str:
     parent = state.nodes[parent_id]
     if parent.net_gain is None:  # judged before the net gain was stored
-        return f"{parent_id}: {net_gain([n for n in judged if n.parent_id == parent_id]):+,.3g}"
+        return f"{parent_id}: {signed(net_gain([n for n in judged if n.parent_id == parent_id]))}"
     luck = ""
     if parent.continuation_spread is not None:
         luck = (
@@ -70,8 +71,8 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
             f"{parent.continuation_spread:,.3g})"
         )
     return (
-        f"{parent_id}: {parent.net_gain:+,.3g} [{parent.net_gain_low:+,.3g}, "
-        f"{parent.net_gain_high:+,.3g}]{luck}"
+        f"{parent_id}: {signed(parent.net_gain)} [{signed(parent.net_gain_low)}, "
+        f"{signed(parent.net_gain_high)}]{luck}"
     )
 
 
