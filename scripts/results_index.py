@@ -31,7 +31,17 @@ COLUMNS = HEAD.count("|") - 1
 CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
 """Settings that cannot tell methods apart: a parameter with no effect (LINK_LENGTH_2), or
 every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
-VARIANTS = ("-paper-fresh", "-earned", "-pooled", "-spread", "-late", "-matched", "-best", "-fresh", "-noprune")
+VARIANTS = (
+    "-paper-fresh",
+    "-earned",
+    "-pooled",
+    "-spread",
+    "-late",
+    "-matched",
+    "-best",
+    "-fresh",
+    "-noprune",
+)
 
 
 def _diff(r: pd.DataFrame, m: str) -> str:
