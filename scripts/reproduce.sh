@@ -40,6 +40,11 @@
 #    no variant or default was chosen on: the out-of-sample check of the default.
 # 11. With PAPER_FRESH=1, each job also as <job>-paper-fresh: the paper's tree (PAPER_TREE) on
 #    the same fresh seeds, so that the default is set beside it out of sample too.
+# 12. With PROBE_FRESH=1, each job also as <job>-probe-fresh: the probed tree (PROBE_TREE:
+#    children start as the parent continued, each split probed at a quarter of their budget
+#    and undone there unless ahead, the rest given back; judged in full after their whole
+#    budget by the default rule) on the same fresh seeds. Its probe share was set before any
+#    run of it (2026-12-23's note: 10-25%), on no seed.
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and
@@ -96,6 +101,7 @@ SPREAD_TREE=("${POOLED_TREE[@]}" --set tree.continuations=2 --set tree.noise_mar
 LATE_TREE=("${CONTINUED_TREE[@]}" --set tree.keep_child=ahead --set tree.judge_at=1.0)
 MATCHED_TREE=(--set tree.init=scratch "${MATCHED_JUDGE[@]}" --set tree.keep_child=ahead
               --set tree.judge_at=1.0)
+PROBE_TREE=(--set tree.init=continue --set tree.probe_at=0.25)
 EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
                 --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
@@ -287,6 +293,10 @@ for job in "${@:-${ORDER[@]}}"; do
   if [[ -n ${PAPER_FRESH:-} ]]; then
     run_unless_finished "$job-paper-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
       "${budget[@]}" "${PAPER_TREE[@]}" "${EARNED_METHODS[@]}"
+  fi
+  if [[ -n ${PROBE_FRESH:-} ]]; then
+    run_unless_finished "$job-probe-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
+      "${budget[@]}" "${PROBE_TREE[@]}" "${EARNED_METHODS[@]}"
   fi
 done
 $PY scripts/results_index.py docs/results

@@ -33,6 +33,7 @@ CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformati
 every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
 VARIANTS = (
     "-paper-fresh",
+    "-probe-fresh",
     "-earned",
     "-pooled",
     "-spread",
@@ -198,7 +199,8 @@ def _verdict(cells: pd.DataFrame | None, algo: str) -> str:
 def default_lines(jobs: list[Path]) -> list[str]:
     """The default tree per setting: its replay on the seeds its rule was chosen on
     (``<job>-best``), its real runs on fresh seeds (``<job>-fresh``), both together, and the
-    paper's tree on the fresh seeds (``<job>-paper-fresh``) where it ran."""
+    paper's tree and the probed tree on the fresh seeds (``<job>-paper-fresh``,
+    ``<job>-probe-fresh``) where they ran."""
     by = {setting_and_variant(j.name): j for j in jobs}
     rows: list[str] = []
     seeds: dict[str, set[int]] = {"best": set(), "fresh": set()}
@@ -210,11 +212,11 @@ def default_lines(jobs: list[Path]) -> list[str]:
         best = pd.read_csv(best_dir / "cells_train.csv") if best_dir else None
         disjoint = best is not None and not set(best["seed"]) & set(fresh["seed"])
         both = pd.concat([best, fresh]) if disjoint else None
-        paper_dir = by.get((setting, "paper-fresh"))
-        paper = pd.read_csv(paper_dir / "cells_train.csv") if paper_dir else None
+        others = [by.get((setting, name)) for name in ("paper-fresh", "probe-fresh")]
+        other = [None if d is None else pd.read_csv(d / "cells_train.csv") for d in others]
         for algo in fresh["algorithm"].unique():
             cols = [_verdict(best, algo), _verdict(fresh, algo), _verdict(both, algo)]
-            cols.append(_verdict(paper, algo) if paper is not None else "not run")
+            cols += ["not run" if o is None else _verdict(o, algo) for o in other]
             rows.append(f"| {setting} | {algo} | " + " | ".join(cols) + " |")
         seeds["fresh"] |= set(fresh["seed"])
         seeds["best"] |= set() if best is None else set(best["seed"])
@@ -229,10 +231,14 @@ def default_lines(jobs: list[Path]) -> list[str]:
         "again under the default rule, which was chosen on five of these settings' seeds. "
         f"Fresh (`<job>-fresh`, seeds {named['fresh']}): the default tree trained for real; "
         "no default was chosen on them. The paper tree, fresh (`<job>-paper-fresh`): the "
-        "paper's tree trained on the same fresh seeds, against its own fair F1 base.",
+        "paper's tree trained on the same fresh seeds, against its own fair F1 base; the "
+        "probed tree, fresh (`<job>-probe-fresh`): children that start as the parent "
+        "continued, each split probed at a quarter of their budget (`tree.probe_at`), "
+        "likewise.",
         "",
-        "| setting | alg | replayed | fresh | both | the paper tree, fresh |",
-        "|---|---|---|---|---|---|",
+        "| setting | alg | replayed | fresh | both | the paper tree, fresh "
+        "| the probed tree, fresh |",
+        "|---|---|---|---|---|---|---|",
         *rows,
         "",
     ]

@@ -58,6 +58,14 @@ CASES = {
         _set(_pend(), ["tree"], {"judge_against": "continued", "noise_margin": "spread"}),
         "tree.noise_margin = 'spread': needs tree.continuations >= 2",
     ),
+    "a probe at or after the judgement": (
+        _set(_pend(), ["tree"], {"probe_at": 0.5, "judge_at": 0.5}),
+        "tree.probe_at = 0.5: must be below tree.judge_at (0.5)",
+    ),
+    "a probe without prune": (
+        _set(_pend(), ["tree"], {"prune": False, "probe_at": 0.25}),
+        "tree.probe_at = 0.25: needs tree.prune: true",
+    ),
     "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
     "unknown feature param": (
         _set(_pend(), ["contexts", "features", 0, "name"], "gee"),

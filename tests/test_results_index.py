@@ -115,13 +115,19 @@ def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp
     # replayed: mean 3 +- 12.706 * 1; fresh: 2 +- 12.706; both: mean 2.5, sd 1.291, t3 3.182
     assert rows == [
         "| pend | ppo | 3.0 [-9.7, 15.7], 0 / 0 of 2 | 2.0 [-10.7, 14.7], 0 / 0 of 2 "
-        "| 2.5 [0.4, 4.6], 0 / 0 of 4 | not run |"
+        "| 2.5 [0.4, 4.6], 0 / 0 of 4 | not run | not run |"
     ]
     paper = _answer_job(tmp_path, "pend-paper-fresh", [0.0, 2.0])
     cells = pd.read_csv(paper / "cells_train.csv")
     cells.assign(seed=cells["seed"] + 5).to_csv(paper / "cells_train.csv", index=False)
+    probe = _answer_job(tmp_path, "pend-probe-fresh", [4.0, 4.0])
+    cells = pd.read_csv(probe / "cells_train.csv")
+    cells.assign(seed=cells["seed"] + 5).to_csv(probe / "cells_train.csv", index=False)
     lines = results_index.default_lines([*jobs, fresh, paper])
     (row,) = [line for line in lines if line.startswith("| pend")]
-    assert row.endswith("| 1.0 [-11.7, 13.7], 0 / 0 of 2 |"), row
+    assert row.endswith("| 1.0 [-11.7, 13.7], 0 / 0 of 2 | not run |"), row
+    lines = results_index.default_lines([*jobs, fresh, paper, probe])
+    (row,) = [line for line in lines if line.startswith("| pend")]
+    assert row.endswith("| 1.0 [-11.7, 13.7], 0 / 0 of 2 | 4.0 [4.0, 4.0], 0 / 0 of 2 |"), row
     assert not [line for line in lines if line.startswith("| acro")]
     assert "seeds 0, 1)" in lines[2] and "seeds 5, 6)" in lines[2]

@@ -85,7 +85,9 @@ def _tree_lines(job: JobConfig) -> list[str]:
         lines.append(
             f"judgement  against the "
             f"{_alternative(tree.judge_against, tree.continuations)} after {tree.judge_at:g} of "
-            f"each child's budget, children kept when {tree.keep_child}, undo {tree.undo}, "
+            f"each child's budget"
+            + ("" if tree.probe_at is None else f" (probed at {tree.probe_at:g})")
+            + f", children kept when {tree.keep_child}, undo {tree.undo}, "
             f"net gain by its {tree.net_gain_test}"
             + (" above the continuations' spread" if tree.noise_margin == "spread" else "")
             + f", children start from {tree.init}"

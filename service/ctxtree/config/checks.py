@@ -38,9 +38,13 @@ def check_judgement(job: JobConfig) -> None:
         raise ConfigError(
             "tree.noise_margin", tree.noise_margin, "needs tree.continuations >= 2 (a spread)"
         )
+    if tree.probe_at is not None and tree.probe_at >= tree.judge_at:
+        raise ConfigError(
+            "tree.probe_at", tree.probe_at, f"must be below tree.judge_at ({tree.judge_at:g})"
+        )
     if tree.prune:
         return
-    for name in ("judge_against", "judge_at", "undo", "net_gain_test", "keep_child"):
+    for name in ("judge_against", "judge_at", "probe_at", "undo", "net_gain_test", "keep_child"):
         value = getattr(tree, name)
         if value != type(tree).model_fields[name].default:  # a stored job sets every field
             raise ConfigError(f"tree.{name}", value, "needs tree.prune: true")

@@ -101,6 +101,14 @@ class TreeConfig(StrictSection):
     """Share of a child's budget after which its split is judged (``prune``): 1 judges after
     the full budget; below 1 (early judgement), children train this share, are judged,
     and only the children that pay train the rest of their budget."""
+    probe_at: float | None = Field(default=None, gt=0, lt=1)
+    """Share of a child's budget after which its split is probed first (beyond the paper;
+    below ``judge_at``; None: no probe): a futility check, judged as at ``judge_at`` but
+    leniently (some child ahead of the alternative and the net gain's point estimate above
+    0). A split that fails it is undone there, its children's unspent budget going to the
+    continuation; one that passes trains on to ``judge_at`` and is judged in full. Children
+    that start from scratch are far behind a continued parent at a probe: use it with
+    ``init: continue``."""
     undo: Literal["whole", "partial"] = "partial"
     """partial (the default): only the children that are better (``keep_child``) are kept,
     the others' contexts go back to the alternative; whole: a split that pays keeps all its
@@ -132,6 +140,12 @@ class TreeConfig(StrictSection):
     """Optionally stop a node early once its smoothed return reaches this value."""
     max_failures: int = Field(default=1, ge=0, le=100)
     """Tune retries of a failing trial before the node is marked failed."""
+
+    @property
+    def first_judgement(self) -> float:
+        """Share of a child's budget at its split's first judgement (the probe, or
+        ``judge_at``)."""
+        return self.judge_at if self.probe_at is None else self.probe_at
 
     @property
     def trains_continuations(self) -> bool:

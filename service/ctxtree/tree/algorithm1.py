@@ -29,7 +29,7 @@ from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition, partition
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, continuation_id
 from ctxtree.tree.progress import log
-from ctxtree.tree.prune import Judgement, finish_judgement, start_judgement
+from ctxtree.tree.prune import Judgement, finish_judgement, judging_steps, start_judgement
 from ctxtree.tree.schedule import TreeWork, next_work, tree_finished
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
@@ -110,8 +110,8 @@ class Algorithm1:
         for parent_id, judgement in list(self.judging.items()):
             if judgement.ready():
                 del self.judging[parent_id]
-                verdict = finish_judgement(self.job, self.state, judgement)
-                log(f"node {parent_id}: {verdict.summary()}")
+                outcome = finish_judgement(self.job, self.state, judgement)
+                log(f"node {parent_id}: {outcome}")
                 changed = True
         for parent in self._work().judge:
             self.judging[parent.node_id] = start_judgement(
@@ -232,8 +232,8 @@ class Algorithm1:
 def children(
     job: JobConfig, node: NodeRecord, member_ids: np.ndarray, part: Partition
 ) -> list[NodeRecord]:
-    """The pending children of a node that splits by ``part`` (to be judged after the share
-    ``tree.judge_at`` of their budget)."""
+    """The pending children of a node that splits by ``part`` (to be judged, or probed,
+    after the share ``tree.judge_at``, or ``tree.probe_at``, of their budget)."""
     kids = [
         NodeRecord(
             node_id=f"{node.node_id}.{j}",
@@ -250,9 +250,10 @@ def children(
     if job.tree.init == "continue":  # a child restores its parent's algorithm
         for kid in kids:
             kid.start_steps = node.start_steps + node.env_steps
-    if job.tree.prune and job.tree.judge_at < 1:
+    if job.tree.prune and job.tree.first_judgement < 1:
+        share = job.tree.first_judgement
         for kid in kids:
-            kid.target_steps = max(1, round(job.tree.judge_at * node_budget(job, kid.n_contexts)))
+            kid.target_steps = max(1, round(share * node_budget(job, kid.n_contexts)))
     return kids
 
 
@@ -276,6 +277,6 @@ def continuation(
         role=NodeRole.CONTINUATION,
         split=False,
         start_steps=node.start_steps + node.env_steps,
-        target_steps=sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids),
+        target_steps=judging_steps(job, kids),
         seed=None if index == 1 else job.training.seed + (index - 1) * CONTINUATION_SEED_STRIDE,
     )

@@ -113,12 +113,15 @@ class NodeRecord:
     role: NodeRole = NodeRole.CLUSTER
     target_steps: int | None = None
     """Env steps this node trains to in its current stage (None: its full budget); a child
-    judged early trains ``tree.judge_at`` of its budget first."""
+    judged early trains ``tree.judge_at`` (or ``tree.probe_at``) of its budget first."""
     start_steps: int = 0
     """Env steps already in the checkpoint the node starts from and not its own (a
     continuation restores its parent's whole algorithm)."""
     judged_steps: int | None = None
     """This node's env steps when the split that made it was judged."""
+    probe_gain: float | None = None
+    """A split probed early (``tree.probe_at``): its net gain's point estimate there (the
+    split trained on to its judgement when it was above 0, and was undone there when not)."""
     seed: int | None = None
     """The training seed of this node's trial when not ``training.seed`` (a split's second
     and later continuations, each with its own luck)."""

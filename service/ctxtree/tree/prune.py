@@ -16,6 +16,12 @@ two-sided paired t-test. Which candidate the split is judged against and whether
 as ``pruned`` with their numbers and the parent is a leaf again (acting with its
 alternative); under ``undo: partial`` the losing children's leaves act with it.
 
+With ``tree.probe_at`` a split is first *probed* at that share of its children's budget,
+judged leniently (:func:`probe_rule`): one that fails is undone there, one that passes
+trains on (children and continuations) to be judged in full at ``tree.judge_at``, so that a
+split with nothing to gain costs its children's probe share only, while one whose gain shows
+late is judged where it shows.
+
 After the verdict (:func:`finish_judgement`): children judged early that are kept train
 the rest of their budget; the continuation, when it now serves contexts, trains on them
 with what the undone children did not spend (so an undone split costs its children's
@@ -27,7 +33,7 @@ other trials go on.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -138,17 +144,60 @@ def alternative_of(parent: NodeRecord, state: TreeState) -> NodeRecord:
     return state.continuation(parent.node_id) or parent
 
 
-def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> SplitVerdict:
-    """Record each child's comparison and apply the split's verdict (see the module doc)."""
+def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> str:
+    """Record each child's comparison and apply the split's verdict, or its probe's
+    (``tree.probe_at``; see the module doc); returns the outcome in one line."""
     import ray
 
     refs = judgement.comparisons
     runs = dict(zip(refs, ray.get(list(refs.values())), strict=True))
     parent = state.nodes[judgement.parent_id]
     kids = state.children(parent.node_id)
+    if job.tree.probe_at is not None and parent.probe_gain is None:
+        probed = judge_runs(probe_rule(job), parent.node_id, kids, runs)
+        parent.probe_gain = probed.verdict.net_gain.mean_difference
+        if probed.verdict.pays:
+            train_on_after_probe(job, state, parent)
+            return f"probe passed, training on to the judgement - {probed.verdict.reason}"
+        at = f"at the probe ({job.tree.probe_at:g} of the children's budget)"
+        record_judgement(job, state, parent, _prefixed(probed, at))
+        return f"split undone {at} - {probed.verdict.reason}"
     judged = judge_runs(job, parent.node_id, kids, runs)
     record_judgement(job, state, parent, judged)
-    return judged.verdict
+    return judged.verdict.summary()
+
+
+def probe_rule(job: JobConfig) -> JobConfig:
+    """The lenient rule of a probe: a split goes on when some child is ahead of the
+    alternative and the net gain over all children is above 0 by its point estimate."""
+    lenient = {"keep_child": "ahead", "net_gain_test": "point", "undo": "whole"}
+    return job.model_copy(
+        update={"tree": job.tree.model_copy(update={**lenient, "noise_margin": "none"})}
+    )
+
+
+def _prefixed(judged: SplitJudgement, at: str) -> SplitJudgement:
+    verdict = replace(judged.verdict, reason=f"{at}: {judged.verdict.reason}")
+    return judged._replace(verdict=verdict)
+
+
+def train_on_after_probe(job: JobConfig, state: TreeState, parent: NodeRecord) -> None:
+    """A split that passed its probe: its children train on to ``tree.judge_at`` of their
+    budget, and its continuations as far, to be judged again in full."""
+    kids = state.children(parent.node_id)
+    for kid in kids:
+        kid.move_to(NodeStatus.PENDING)
+        full = node_budget(job, kid.n_contexts)
+        kid.target_steps = None if job.tree.judge_at >= 1 else round(job.tree.judge_at * full)
+    for continued in state.continuations(parent.node_id):
+        continued.move_to(NodeStatus.PENDING)
+        continued.target_steps = judging_steps(job, kids)
+
+
+def judging_steps(job: JobConfig, kids: list[NodeRecord]) -> int:
+    """The env steps a split's continuation trains for its judgement: as many as the
+    children train by then."""
+    return sum(k.target_steps or node_budget(job, k.n_contexts) for k in kids)
 
 
 def record_judgement(
