@@ -35,6 +35,11 @@ def signed(x: float | None) -> str:
     return "0" if x == 0 else f"{x:+.3g}"
 
 
+def signed_interval(mean: float | None, low: float | None, high: float | None) -> str:
+    """An estimate with its interval, each :func:`signed`: ``+1.2 [+0.3, +2.1]``."""
+    return f"{signed(mean)} [{signed(low)}, {signed(high)}]"
+
+
 def mean_se(returns: ArrayLike) -> Estimate:
     """Mean and standard error (ddof=1) of episode returns."""
     x = np.asarray(returns, dtype=np.float64)

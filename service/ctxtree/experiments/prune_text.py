@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ctxtree.experiments.markdown import md_table
-from ctxtree.statistics import signed
+from ctxtree.statistics import signed, signed_interval
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.store import TreeState
 from ctxtree.tree.verdict import net_gain
@@ -71,8 +71,8 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
             f"{parent.continuation_spread:,.3g})"
         )
     return (
-        f"{parent_id}: {signed(parent.net_gain)} [{signed(parent.net_gain_low)}, "
-        f"{signed(parent.net_gain_high)}]{luck}"
+        f"{parent_id}: "
+        f"{signed_interval(parent.net_gain, parent.net_gain_low, parent.net_gain_high)}{luck}"
     )
 
 

@@ -165,12 +165,8 @@ class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, PPOTorchLearner):
         module = self.module[module_id].unwrapped()
         dist = module.get_train_action_dist_cls()
         curr = dist.from_logits(fwd_out[Columns.ACTION_DIST_INPUTS])
-        ratio = torch.exp(curr.logp(batch[Columns.ACTIONS]) - batch[Columns.ACTION_LOGP])
-        advantages = batch[Postprocessing.ADVANTAGES]
-        surrogate = torch.min(
-            advantages * ratio,
-            advantages * torch.clamp(ratio, 1 - config.clip_param, 1 + config.clip_param),
-        )
+        logp = cast(torch.Tensor, curr.logp(batch[Columns.ACTIONS]))
+        surrogate = _clipped_surrogate(logp, batch, config.clip_param)
         values = cast(ValueFunctionAPI, module).compute_values(
             batch, embeddings=fwd_out.get(Columns.EMBEDDINGS)
         )
@@ -197,6 +193,14 @@ class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, PPOTorchLearner):
                 window=1,
             )
         return mean(per_row)
+
+
+def _clipped_surrogate(logp: torch.Tensor, batch: dict[str, Any], clip: float) -> torch.Tensor:
+    """PPO's clipped surrogate objective, per row: the probability ratio of the actions
+    against the sampling policy's, times the advantages, clipped to 1 +- ``clip``."""
+    ratio = torch.exp(logp - batch[Columns.ACTION_LOGP])
+    advantages = batch[Postprocessing.ADVANTAGES]
+    return torch.min(advantages * ratio, advantages * torch.clamp(ratio, 1 - clip, 1 + clip))
 
 
 def _masked_mean(mask: torch.Tensor | None) -> Callable[[torch.Tensor], torch.Tensor]:

@@ -133,6 +133,49 @@ async def read_body(request: Any, limit: int) -> bytes:
     return b"".join(chunks)
 
 
+async def respond(request: Any, *, server: Any, max_batch: int, max_body_bytes: int) -> Any:
+    """One request's answer: the tree (GET /tree), actions (POST /act), or a 4xx error.
+
+    Args:
+        server: the deployment (its ``policy``, ``summary`` and batched ``act``).
+    """
+    from starlette.responses import JSONResponse
+
+    path = request.url.path.rstrip("/")
+    if request.method == "GET" and path.endswith("/tree"):
+        return JSONResponse(server.summary)
+    if not path.endswith("/act"):
+        return JSONResponse({"error": f"no route {request.method} {path}"}, 404)
+    if request.method != "POST":
+        return JSONResponse({"error": "use POST /act"}, 405)
+    try:
+        obs, context = parse_act_payload(
+            await read_body(request, max_body_bytes),
+            obs_shape=server.policy.obs_shape,
+            context_dim=server.policy.context_dim,
+            max_batch=max_batch,
+        )
+    except PayloadError as err:
+        return JSONResponse({"error": err.message}, err.status)
+    actions, leaves = await server.act((obs, context))
+    return JSONResponse({"actions": actions, "leaves": leaves})
+
+
+def act_together(policy: Any, requests: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple]:
+    """Requests that arrive together act as one batch (one routing, one forward per leaf),
+    then each gets its own rows of actions and leaves back."""
+    result = policy.act_with_leaves(
+        np.concatenate([o for o, _ in requests]), np.concatenate([c for _, c in requests])
+    )
+    actions, leaves = result.actions.tolist(), [str(x) for x in result.leaves]
+    out, start = [], 0
+    for obs, _ in requests:
+        end = start + len(obs)
+        out.append((actions[start:end], leaves[start:end]))
+        start = end
+    return out
+
+
 def build_app(
     run_dir: str,
     *,
@@ -156,39 +199,12 @@ def build_app(
             self.summary = tree_summary(self.policy)
 
         async def __call__(self, request: Request) -> JSONResponse:
-            path = request.url.path.rstrip("/")
-            if request.method == "GET" and path.endswith("/tree"):
-                return JSONResponse(self.summary)
-            if not path.endswith("/act"):
-                return JSONResponse({"error": f"no route {request.method} {path}"}, 404)
-            if request.method != "POST":
-                return JSONResponse({"error": "use POST /act"}, 405)
-            try:
-                obs, context = parse_act_payload(
-                    await read_body(request, max_body_bytes),
-                    obs_shape=self.policy.obs_shape,
-                    context_dim=self.policy.context_dim,
-                    max_batch=max_batch,
-                )
-            except PayloadError as err:
-                return JSONResponse({"error": err.message}, err.status)
-            actions, leaves = await self.act((obs, context))
-            return JSONResponse({"actions": actions, "leaves": leaves})
+            limits = {"max_batch": max_batch, "max_body_bytes": max_body_bytes}
+            return await respond(request, server=self, **limits)
 
         @serve.batch(max_batch_size=32, batch_wait_timeout_s=0.001)
         async def act(self, requests: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple]:
-            """Requests that arrive together act as one batch (one routing, one forward
-            per leaf), then each gets its own rows back."""
-            result = self.policy.act_with_leaves(
-                np.concatenate([o for o, _ in requests]), np.concatenate([c for _, c in requests])
-            )
-            actions, leaves = result.actions.tolist(), [str(x) for x in result.leaves]
-            out, start = [], 0
-            for obs, _ in requests:
-                end = start + len(obs)
-                out.append((actions[start:end], leaves[start:end]))
-                start = end
-            return out
+            return act_together(self.policy, requests)
 
     deployment = CompositeServer.options(num_replicas=replicas)  # type: ignore[attr-defined]
     return deployment.bind()

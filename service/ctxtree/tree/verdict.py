@@ -29,7 +29,12 @@ import numpy as np
 
 from ctxtree.config import JobConfig
 from ctxtree.config.tree import TreeConfig
-from ctxtree.statistics import PairedComparison, paired_comparison, signed, weighted_net_gain
+from ctxtree.statistics import (
+    PairedComparison,
+    paired_comparison,
+    signed_interval,
+    weighted_net_gain,
+)
 from ctxtree.tree.node import NodeRecord
 
 
@@ -167,7 +172,7 @@ def judge_split(
         seed=seed,
     )
     bound = gain.mean_difference if tree.net_gain_test == "point" else gain.ci_low
-    net = f"{signed(gain.mean_difference)} [{signed(gain.ci_low)}, {signed(gain.ci_high)}]"
+    net = signed_interval(gain.mean_difference, gain.ci_low, gain.ci_high)
     if not kept:
         best = max(kids, key=lambda k: results[k.node_id].comparison.mean_difference)
         top = results[best.node_id].comparison
