@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ctxtree.experiments.prune_text import prune_summary
 from ctxtree.job import parse_job
 from ctxtree.summary import job_summary
 from ctxtree.tree.driver import run_job
@@ -85,6 +86,7 @@ def test_a_split_ahead_at_its_probe_trains_on_and_is_judged_in_full(ray_local):
     assert root.split_verdict == Verdict.KEPT and "at the probe" not in root.verdict_reason
     assert all(k.judged_steps == BUDGET and k.status == NodeStatus.DONE for k in kids)
     assert cont.status == NodeStatus.DONE and cont.env_steps == 2 * BUDGET  # nothing unspent
+    assert "(after its probe, passed at +0.996)" in prune_summary(state)
 
 
 def test_a_split_behind_at_its_probe_is_undone_there_and_gives_its_budget_back(ray_local):
@@ -100,6 +102,7 @@ def test_a_split_behind_at_its_probe_is_undone_there_and_gives_its_budget_back(r
         assert kid.status == NodeStatus.PRUNED and kid.judged_steps == BUDGET // 4
     # the continuation trains on with the children's unspent 2 x 6000 env steps
     assert cont.status == NodeStatus.PENDING and cont.target_steps == 2 * (BUDGET - BUDGET // 4)
+    assert "(at the probe)" in prune_summary(state)
 
 
 def test_scratch_children_far_behind_at_the_probe_stop_there(ray_local, tmp_path):

@@ -73,7 +73,18 @@ def _net_gain_text(state: TreeState, parent_id: str, judged: list[NodeRecord]) -
     return (
         f"{parent_id}: "
         f"{signed_interval(parent.net_gain, parent.net_gain_low, parent.net_gain_high)}{luck}"
+        f"{_probe_text(parent)}"
     )
+
+
+def _probe_text(parent: NodeRecord) -> str:
+    """Where a probed split (``tree.probe_at``) was decided: at its probe, or in full after
+    passing it with the probe's net gain."""
+    if parent.probe_gain is None:
+        return ""
+    if (parent.verdict_reason or "").startswith("at the probe"):
+        return " (at the probe)"
+    return f" (after its probe, passed at {signed(parent.probe_gain)})"
 
 
 def spend_row(state: TreeState) -> dict[str, int]:
