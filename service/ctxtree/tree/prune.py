@@ -170,10 +170,13 @@ def finish_judgement(job: JobConfig, state: TreeState, judgement: Judgement) -> 
 def probe_rule(job: JobConfig) -> JobConfig:
     """The lenient rule of a probe: a split goes on when some child is ahead of the
     alternative and the net gain over all children is above 0 by its point estimate."""
-    lenient = {"keep_child": "ahead", "net_gain_test": "point", "undo": "whole"}
-    return job.model_copy(
-        update={"tree": job.tree.model_copy(update={**lenient, "noise_margin": "none"})}
-    )
+    lenient = {
+        "keep_child": "ahead",
+        "net_gain_test": "point",
+        "undo": "whole",
+        "noise_margin": "none",
+    }
+    return job.model_copy(update={"tree": job.tree.model_copy(update=lenient)})
 
 
 def _prefixed(judged: SplitJudgement, at: str) -> SplitJudgement:
