@@ -18,6 +18,7 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.experiments.answer import Difference
 from ctxtree.experiments.curves import clean_history, majority_group
 from ctxtree.experiments.methods import MethodName
+from ctxtree.statistics import signed
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus
 from ctxtree.tree.store import TreeState
 
@@ -183,7 +184,7 @@ def _box_text(node: NodeRecord, contexts: ContextSet | None) -> str:
     if node.split:
         text += f"\nsplit K={node.k}"
     if node.vs_parent is not None:
-        text += f"\nvs parent {node.vs_parent:+.3g} (p {node.vs_parent_p:.2g})"
+        text += f"\nvs parent {signed(node.vs_parent)} (p {node.vs_parent_p:.2g})"
     if node.role == NodeRole.CONTINUATION:
         text += "\nCONTINUED PARENT"
     elif node.status == NodeStatus.PRUNED:

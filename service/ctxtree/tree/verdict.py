@@ -32,6 +32,7 @@ from ctxtree.config.tree import TreeConfig
 from ctxtree.statistics import (
     PairedComparison,
     paired_comparison,
+    signed,
     signed_interval,
     weighted_net_gain,
 )
@@ -179,7 +180,7 @@ def judge_split(
         how = f" with p < {alpha}" if tree.keep_child == "significant" else ""
         reason = (
             f"no child beat the {_alternative(tree)}{how} (best {best.node_id}: "
-            f"{top.mean_difference:+.3g}, p {top.p_value:.3g})"
+            f"{signed(top.mean_difference)}, p {top.p_value:.3g})"
         )
     elif bound <= margin:
         kept = []
