@@ -44,7 +44,10 @@
 #    children start as the parent continued, each split probed at a quarter of their budget
 #    and undone there unless ahead, the rest given back; judged in full after their whole
 #    budget by the default rule) on the same fresh seeds. Its probe share was set before any
-#    run of it (2026-12-23's note: 10-25%), on no seed.
+#    run of it (2026-12-23's note: 10-25%), on no seed. It becomes ctxtree's default only
+#    if, on the fresh seeds of every setting that can discriminate, its algo1 - fair F1 base
+#    interval is nowhere entirely below 0 and is above 0 on at least two settings (issue 25's
+#    target; this rule written on 2026-12-24 before the runs on the five other settings).
 # The settings that can discriminate (issue 25): the Pendulums, Dummy-Acrobot, the corrected
 # transformation-acrobot-mass, dummy-cartpole-500, transformation-cartpole-500,
 # transformation-cartpole-500-wide (Dummy-CartPole-500's regimes behind a transformation) and
