@@ -31,6 +31,8 @@ COLUMNS = HEAD.count("|") - 1
 CANNOT_DISCRIMINATE = {"transformation-acrobot", "dummy-cartpole", "transformation-cartpole"}
 """Settings that cannot tell methods apart: a parameter with no effect (LINK_LENGTH_2), or
 every F1 method at the 200-step cap; kept for the paper's tables, left out of the aggregate."""
+FRESH_VARIANTS = ("fresh", "paper-fresh", "probe-fresh")
+"""The runs on fresh seeds, each a column of "The default tree on fresh seeds"."""
 VARIANTS = (
     "-paper-fresh",
     "-probe-fresh",
@@ -196,30 +198,44 @@ def _verdict(cells: pd.DataFrame | None, algo: str) -> str:
     return f"{d.mean:,.1f}{ci}, {d.wins} / {d.losses} of {len(d.per_seed)}"
 
 
+def _fresh_rows(setting: str, by: dict[tuple[str, str], Path]) -> list[str]:
+    """One setting's rows of "The default tree on fresh seeds", one per algorithm."""
+    best = _cells(by.get((setting, "best")))
+    runs = {v: _cells(by.get((setting, v))) for v in FRESH_VARIANTS}
+    fresh = runs["fresh"]
+    disjoint = best is not None and fresh is not None
+    disjoint = disjoint and not set(best["seed"]) & set(fresh["seed"])
+    both = pd.concat([best, fresh]) if disjoint else None
+    ran = [r for r in runs.values() if r is not None]
+    rows = []
+    for algo in sorted({a for r in ran for a in r["algorithm"].unique()}):
+        cols = [_verdict(best, algo), _ran(runs["fresh"], algo), _verdict(both, algo)]
+        cols += [_ran(runs["paper-fresh"], algo), _ran(runs["probe-fresh"], algo)]
+        rows.append(f"| {setting} | {algo} | " + " | ".join(cols) + " |")
+    return rows
+
+
+def _cells(job_dir: Path | None) -> pd.DataFrame | None:
+    return None if job_dir is None else pd.read_csv(job_dir / "cells_train.csv")
+
+
+def _ran(cells: pd.DataFrame | None, algo: str) -> str:
+    return "not run" if cells is None else _verdict(cells, algo)
+
+
 def default_lines(jobs: list[Path]) -> list[str]:
     """The default tree per setting: its replay on the seeds its rule was chosen on
     (``<job>-best``), its real runs on fresh seeds (``<job>-fresh``), both together, and the
     paper's tree and the probed tree on the fresh seeds (``<job>-paper-fresh``,
-    ``<job>-probe-fresh``) where they ran."""
+    ``<job>-probe-fresh``), each where it ran."""
     by = {setting_and_variant(j.name): j for j in jobs}
-    rows: list[str] = []
+    settings = sorted({s for s, v in by if v in FRESH_VARIANTS})
+    rows = [row for setting in settings for row in _fresh_rows(setting, by)]
     seeds: dict[str, set[int]] = {"best": set(), "fresh": set()}
-    for (setting, variant), job_dir in sorted(by.items()):
-        if variant != "fresh":
-            continue
-        fresh = pd.read_csv(job_dir / "cells_train.csv")
-        best_dir = by.get((setting, "best"))
-        best = pd.read_csv(best_dir / "cells_train.csv") if best_dir else None
-        disjoint = best is not None and not set(best["seed"]) & set(fresh["seed"])
-        both = pd.concat([best, fresh]) if disjoint else None
-        others = [by.get((setting, name)) for name in ("paper-fresh", "probe-fresh")]
-        other = [None if d is None else pd.read_csv(d / "cells_train.csv") for d in others]
-        for algo in fresh["algorithm"].unique():
-            cols = [_verdict(best, algo), _verdict(fresh, algo), _verdict(both, algo)]
-            cols += ["not run" if o is None else _verdict(o, algo) for o in other]
-            rows.append(f"| {setting} | {algo} | " + " | ".join(cols) + " |")
-        seeds["fresh"] |= set(fresh["seed"])
-        seeds["best"] |= set() if best is None else set(best["seed"])
+    for (setting, variant), job_dir in by.items():
+        if variant in FRESH_VARIANTS or (variant == "best" and setting in settings):
+            key = "best" if variant == "best" else "fresh"
+            seeds[key] |= set(pd.read_csv(job_dir / "cells_train.csv")["seed"])
     if not rows:
         return []
     named = {k: ", ".join(str(s) for s in sorted(v)) or "none" for k, v in seeds.items()}

@@ -102,7 +102,7 @@ def test_a_variant_on_other_seeds_says_so_beside_the_paper_tree(tmp_path):
 
 def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp_path):
     """<job>-fresh (seeds 5, 6) beside <job>-best (seeds 0, 1) and the four seeds together;
-    a setting with no fresh run has no row."""
+    a setting with no run on fresh seeds has no row, one with only the probed tree's has."""
     jobs = [
         _answer_job(tmp_path, "pend-best", [2.0, 4.0]),
         _answer_job(tmp_path, "acro-best", [1.0, 1.0]),
@@ -131,3 +131,10 @@ def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp
     assert row.endswith("| 1.0 [-11.7, 13.7], 0 / 0 of 2 | 4.0 [4.0, 4.0], 0 / 0 of 2 |"), row
     assert not [line for line in lines if line.startswith("| acro")]
     assert "seeds 0, 1)" in lines[2] and "seeds 5, 6)" in lines[2]
+    acro_probe = _answer_job(tmp_path, "acro-probe-fresh", [-2.0, -2.0])
+    lines = results_index.default_lines([*jobs, fresh, paper, probe, acro_probe])
+    (row,) = [line for line in lines if line.startswith("| acro")]
+    assert row == (
+        "| acro | ppo | 1.0 [1.0, 1.0], 0 / 0 of 2 | not run | - | not run "
+        "| -2.0 [-2.0, -2.0], 0 / 0 of 2 |"
+    ), row
