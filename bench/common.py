@@ -79,6 +79,9 @@ def write_result(
         "details": {
             "machine": f"{cpu_model()} ({platform.machine()}), {os.cpu_count()} CPUs",
             "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            # runnable processes over the last 1, 5 and 15 minutes: above the CPU count, the
+            # bench shared the machine with other work
+            "load_average": [round(x, 2) for x in os.getloadavg()],
             **({"smoke": True} if smoke else {}),
             **details,
         },

@@ -6,14 +6,18 @@ Trains the Figure 2 toy tree into a temporary run directory (or uses --run-dir),
 `ctxtree serve` on a free 127.0.0.1 port, sends a bounded number of sequential requests
 from one client, then runs the load of ``--clients`` keep-alive clients for ``--seconds``
 in another process (``--client`` mode of this script); the same batches then go through
-CompositePolicy.act in this process. Target: 16 clients, batch 64, p99 under 100 ms.
+CompositePolicy.act in this process. Each ingress (``--ingress direct``, the default, and
+``proxy``) gets ``--repeats`` servers, interleaved. Target: the default's p99 at 16 clients,
+batch 64, under 100 ms.
 
-    python bench/serve.py [--requests 500] [--clients 16] [--seconds 10] [--run-dir DIR]
+    python bench/serve.py [--requests 500] [--clients 16] [--seconds 10] [--repeats 2]
+                          [--run-dir DIR]
     python bench/serve.py --smoke   # seconds of each, no result written
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -33,6 +37,8 @@ from ctxtree.tree.composite import CompositePolicy
 
 from common import bench_parser, write_result
 
+INGRESSES = ("direct", "proxy")
+"""``ctxtree serve --ingress``: the replica answering HTTP itself, or Ray Serve's proxy."""
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "demo-toy.yaml"
 
 
@@ -146,12 +152,13 @@ def _concurrent(base: str, *, clients: int, batch: int, seconds: float) -> dict[
     }
 
 
-def _serve(run: Path) -> tuple[subprocess.Popen, str]:
+def _serve(run: Path, ingress: str) -> tuple[subprocess.Popen, str]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    command = ["serve", str(run), "--port", str(port), "--ingress", ingress]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ctxtree", "serve", str(run), "--port", str(port)],
+        [sys.executable, "-m", "ctxtree", *command],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
@@ -166,11 +173,42 @@ def _serve(run: Path) -> tuple[subprocess.Popen, str]:
     raise TimeoutError("server did not come up")
 
 
+def _measure(run: Path, ingress: str, args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    """One server's numbers: sequential requests (batch 1 and 256) beside the same batches
+    in process, then the concurrent load (batch 1 and 64)."""
+    rng = np.random.default_rng(0)
+    policy = CompositePolicy.load(run)
+    proc, base = _serve(run, ingress)
+    details: dict[str, dict[str, float]] = {}
+    try:
+        for size in (1, 256):
+            payload = _batch(size, rng)
+            body = json.dumps(payload).encode()
+            _http(base + "/act", body, 20)  # warm-up
+            details[f"http_batch_{size}"] = _stats(_http(base + "/act", body, args.requests))
+            obs, ctx = np.array(payload["obs"]), np.array(payload["context"])
+            local = []
+            for _ in range(args.requests):
+                start = time.perf_counter()
+                policy.act(obs, ctx)
+                local.append(time.perf_counter() - start)
+            details[f"in_process_batch_{size}"] = _stats(local)
+        for size in (1, 64):
+            details[f"concurrent_{args.clients}_batch_{size}"] = _concurrent(
+                base, clients=args.clients, batch=size, seconds=args.seconds
+            )
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=60)
+    return details
+
+
 def main() -> None:
     parser = bench_parser(__doc__)
     parser.add_argument("--requests", type=int, default=500)
     parser.add_argument("--clients", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--repeats", type=int, default=2, help="servers per ingress, interleaved")
     parser.add_argument("--batch", type=int, default=64, help="--client mode's batch")
     parser.add_argument("--client", metavar="URL", help="run one load process against URL")
     parser.add_argument("--run-dir")
@@ -179,52 +217,43 @@ def main() -> None:
         _client_load(args.client, clients=args.clients, batch=args.batch, seconds=args.seconds)
         return
     if args.smoke:
-        args.requests, args.seconds, args.clients = 20, 1.0, 4
-    rng = np.random.default_rng(0)
+        args.requests, args.seconds, args.clients, args.repeats = 20, 1.0, 4, 1
+    runs: dict[str, list[dict[str, dict[str, float]]]] = {i: [] for i in INGRESSES}
     with tempfile.TemporaryDirectory() as tmp:
         run = (
             Path(args.run_dir)
             if args.run_dir
             else _train(Path(tmp), env_steps=1000 if args.smoke else 6000)
         )
-        policy = CompositePolicy.load(run)
-        proc, base = _serve(run)
-        details: dict[str, dict[str, float]] = {}
-        try:
-            for size in (1, 256):
-                payload = _batch(size, rng)
-                body = json.dumps(payload).encode()
-                _http(base + "/act", body, 20)  # warm-up
-                details[f"http_batch_{size}"] = _stats(_http(base + "/act", body, args.requests))
-                obs, ctx = np.array(payload["obs"]), np.array(payload["context"])
-                local = []
-                for _ in range(args.requests):
-                    start = time.perf_counter()
-                    policy.act(obs, ctx)
-                    local.append(time.perf_counter() - start)
-                details[f"in_process_batch_{size}"] = _stats(local)
-            for size in (1, 64):
-                details[f"concurrent_{args.clients}_batch_{size}"] = _concurrent(
-                    base, clients=args.clients, batch=size, seconds=args.seconds
-                )
-        finally:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=60)
-    for key, row in details.items():
-        print(
-            f"{key:<26} {row['requests_per_s']:>9.1f} req/s  p50 {row['p50_ms']:7.2f} ms  "
-            f"p99 {row['p99_ms']:7.2f} ms"
-        )
-    head = details[f"concurrent_{args.clients}_batch_64"]
+        for _ in range(args.repeats):
+            for ingress in INGRESSES:
+                runs[ingress].append(_measure(run, ingress, args))
+    load = f"concurrent_{args.clients}_batch_64"
+    p99 = {i: statistics.median(r[load]["p99_ms"] for r in runs[i]) for i in INGRESSES}
+    for ingress, repeats in runs.items():
+        for key in repeats[0]:
+            rows = [r[key] for r in repeats]
+            print(
+                f"{ingress:<7}{key:<26} "
+                + "  ".join(f"p50 {r['p50_ms']:7.2f} p99 {r['p99_ms']:7.2f} ms" for r in rows)
+            )
+    head = p99["direct"]
     path = write_result(
         name="serve",
         metric=f"POST /act p99 latency, {args.clients} concurrent clients, batch 64 (a separate "
-        "client process, 127.0.0.1)",
-        value=head["p99_ms"],
+        "client process, 127.0.0.1), the default direct ingress (median over servers)",
+        value=head,
         unit="ms",
         target="< 100 ms at 16 clients, batch 64, on 2 CPUs",
-        passed=head["p99_ms"] < 100 and args.clients >= 16,
-        details={"requests": args.requests, "seconds": args.seconds, **details},
+        passed=head < 100 and args.clients >= 16,
+        details={
+            "requests": args.requests,
+            "seconds": args.seconds,
+            "repeats": args.repeats,
+            "p99_ms_median": p99,
+            "proxy_over_direct_p99": round(p99["proxy"] / p99["direct"], 3),
+            **{ingress: repeats for ingress, repeats in runs.items()},
+        },
         smoke=args.smoke,
     )
     print(f"wrote {path}")

@@ -93,12 +93,15 @@ def post_json(url: str, payload: bytes) -> tuple[int, dict]:
 
 
 @contextmanager
-def serving(run_dir: Any, *, max_batch: int = 512) -> Iterator[tuple[str, subprocess.Popen, dict]]:
+def serving(
+    run_dir: Any, *, max_batch: int = 512, ingress: str = "auto"
+) -> Iterator[tuple[str, subprocess.Popen, dict]]:
     """``ctxtree serve RUN_DIR`` on a free port: (base URL, process, its /tree answer)."""
     port = free_port()
     proc = ctxtree_process(
-        "serve", str(run_dir), "--port", str(port), "--max-batch", str(max_batch)
-    )
+        "serve", str(run_dir), "--port", str(port), "--max-batch", str(max_batch),
+        "--ingress", ingress,
+    )  # fmt: skip
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.time() + 180

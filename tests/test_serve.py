@@ -98,8 +98,11 @@ def test_bad_payloads_are_refused(body, status, needle):
     assert err.value.status == status and needle in err.value.message
 
 
-def test_http_endpoint_matches_the_python_api(run_dir):
-    with serving(run_dir, max_batch=512) as (base, proc, tree):
+@pytest.mark.parametrize("ingress", ["auto", "proxy"])
+def test_http_endpoint_matches_the_python_api(run_dir, ingress):
+    """The same answers and refusals with the replica answering HTTP itself (auto: direct
+    on this local Ray) and behind Ray Serve's proxy."""
+    with serving(run_dir, max_batch=512, ingress=ingress) as (base, proc, tree):
         stored = TreeStore(str(run_dir)).read_tree()
         assert tree["leaves"] == sorted(n.node_id for n in stored.leaves())
         assert tree["context_dim"] == 2 and tree["obs_shape"] == [3]
@@ -165,6 +168,19 @@ def test_ctrl_c_stops_the_server_within_10_s_without_error_lines(run_dir):
         took = time.time() - start
     assert proc.returncode == 0 and took < 10.0, (took, err[-2000:])
     assert not [line for line in err.splitlines() if "rror" in line], err[-2000:]
+
+
+def test_serve_options_that_cannot_be_met_are_refused_before_ray_starts(run_dir, capsys):
+    assert main(["serve", str(run_dir), "--ingress", "direct", "--replicas", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--ingress = 'direct'" in err and "2 replicas" in err, err
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["serve", str(run_dir), "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--port = {port}: cannot listen on 127.0.0.1" in err, err
 
 
 def test_a_copied_run_serves_from_the_copy_and_a_deleted_checkpoint_is_refused(

@@ -219,7 +219,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from ctxtree.serving.app import ServeOptions, serve_forever
+    from ctxtree.serving.app import ServeOptions, check_port_free, choose_ingress, serve_forever
     from ctxtree.tree.composite import CompositePolicy
 
     _check_run_dir(args.run_dir, tree=True)  # refuse an unfinished tree before Ray starts
@@ -236,6 +236,10 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     ):
         if value <= 0:
             raise ConfigError(flag, value, "must be above 0")
+    joined = bool(args.address or os.environ.get("RAY_ADDRESS"))
+    ingress = choose_ingress(args.ingress, joined=joined, replicas=args.replicas)
+    if not joined:
+        check_port_free(args.host, args.port)
     options = ServeOptions(
         host=args.host,
         port=args.port,
@@ -244,6 +248,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         max_body_bytes=int(args.max_body_mb * 1024 * 1024),
         request_timeout_s=args.request_timeout,
         replicas=args.replicas,
+        ingress=ingress,
     )
     serve_forever(args.run_dir, options)
     return EXIT_OK
@@ -341,6 +346,13 @@ def _add_serve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     p.add_argument("--replicas", type=int, default=1, help="server processes (Ray Serve)")
     p.add_argument("--address", help="Ray cluster to join (default: RAY_ADDRESS or local)")
+    p.add_argument(
+        "--ingress",
+        choices=["auto", "direct", "proxy"],
+        default="auto",
+        help="direct: the replica answers HTTP itself (no proxy hop); proxy: Ray Serve's "
+        "proxy in front; auto (default): direct on a local Ray with one replica",
+    )
     p.set_defaults(func=_cmd_serve)
 
 

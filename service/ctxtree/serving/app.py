@@ -4,7 +4,10 @@
                 -> {"actions": [...], "leaves": ["0.1", ...]}
     GET  /tree  -> {"nodes": [...], "leaves": [...], "obs_shape": [...], "context_dim": d}
 
-Bound to 127.0.0.1 by default. Bad payloads get a 4xx answer with a message, never a crash
+Bound to 127.0.0.1 by default. On a local Ray with one replica the replica answers HTTP
+itself (Ray Serve's direct ingress: no proxy hop, about 3x lower p99 at 16 clients in
+bench/serve.py); on a joined cluster or with several replicas Ray Serve's proxy is in front
+(``--ingress``). Bad payloads get a 4xx answer with a message, never a crash
 or a 500: a body over ``max_body_bytes`` is answered 413 from its ``Content-Length`` before
 it is read (a chunked body is read only up to the limit); JSON that does not parse, or nests
 too deeply for the parser, 400; booleans, strings, non-finite numbers and wrong shapes 422
@@ -16,10 +19,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+
+from ctxtree.config import ConfigError
 
 MAX_BATCH = 4096
 MAX_BODY_BYTES = 16 * 1024 * 1024
@@ -222,6 +228,55 @@ class ServeOptions:
     request_timeout_s: float = REQUEST_TIMEOUT_S
     replicas: int = 1
     """Server processes; one measured as well as two on 2 CPUs (bench/serve.py)."""
+    ingress: Literal["direct", "proxy"] = "direct"
+    """direct: the replica answers HTTP on ``port`` itself (Ray Serve's direct ingress, no
+    proxy hop; bench/serve.py measures both), for a local Ray this command starts and one
+    replica; proxy: Ray Serve's HTTP proxy in front of the replicas (a joined cluster, or
+    several replicas)."""
+
+
+def direct_ingress_env(port: int) -> dict[str, str]:
+    """The environment under which Ray Serve's one ingress replica listens on ``port``
+    itself (read by Serve's controller and replica processes when they start)."""
+    return {
+        "RAY_SERVE_ENABLE_DIRECT_INGRESS": "1",
+        "RAY_SERVE_DIRECT_INGRESS_MIN_HTTP_PORT": str(port),
+        "RAY_SERVE_DIRECT_INGRESS_MAX_HTTP_PORT": str(port + 1),
+    }
+
+
+def choose_ingress(requested: str, *, joined: bool, replicas: int) -> Literal["direct", "proxy"]:
+    """``--ingress``: "auto" is direct where it can be (a local Ray, one replica), else the
+    proxy; "direct" where it cannot be is refused before Ray starts."""
+    if requested == "proxy" or (requested == "auto" and (joined or replicas > 1)):
+        return "proxy"
+    if joined or replicas > 1:
+        why = "a joined Ray cluster" if joined else f"{replicas} replicas"
+        raise ConfigError(
+            "--ingress", requested, f"needs a local Ray and one replica, not {why}: use proxy"
+        )
+    return "direct"
+
+
+def check_port_free(host: str, port: int) -> None:
+    """Refuse a port this machine cannot listen on before Ray starts (Serve would retry
+    for a minute and then fail the deployment)."""
+    import socket
+
+    with socket.socket() as sock:
+        try:
+            sock.bind((host, port))
+        except OSError as err:
+            raise ConfigError("--port", port, f"cannot listen on {host}: {err.strerror}") from None
+
+
+def free_port(host: str) -> int:
+    """A port nothing listens on at ``host`` now (the OS's pick)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
 
 
 def serve_forever(run_dir: str, options: ServeOptions) -> None:
@@ -244,12 +299,16 @@ def serve_forever(run_dir: str, options: ServeOptions) -> None:
             signal.signal(sig, lambda *_: stop.set())
 
     arm()
+    joining = bool(options.address or os.environ.get("RAY_ADDRESS"))
+    direct = choose_ingress(options.ingress, joined=joining, replicas=options.replicas) == "direct"
+    if direct:  # before Ray starts: its processes inherit this environment
+        os.environ.update(direct_ingress_env(options.port))
     joined = start_ray(options.address) != "local"
     arm()
     serve.start(
         http_options={
             "host": options.host,
-            "port": options.port,
+            "port": free_port(options.host) if direct else options.port,  # the unused proxy's
             "request_timeout_s": options.request_timeout_s,
         }
     )
