@@ -5,9 +5,9 @@
     GET  /tree  -> {"nodes": [...], "leaves": [...], "obs_shape": [...], "context_dim": d}
 
 Bound to 127.0.0.1 by default. On a local Ray with one replica the replica answers HTTP
-itself (Ray Serve's direct ingress: no proxy hop, about 3x lower p99 at 16 clients in
-bench/serve.py); on a joined cluster or with several replicas Ray Serve's proxy is in front
-(``--ingress``). Bad payloads get a 4xx answer with a message, never a crash
+itself (Ray Serve's direct ingress: no proxy hop; 3.7x lower p99 at 16 clients in
+bench/results/serve.json); on a joined cluster or with several replicas Ray Serve's proxy
+is in front (``--ingress``). Bad payloads get a 4xx answer with a message, never a crash
 or a 500: a body over ``max_body_bytes`` is answered 413 from its ``Content-Length`` before
 it is read (a chunked body is read only up to the limit); JSON that does not parse, or nests
 too deeply for the parser, 400; booleans, strings, non-finite numbers and wrong shapes 422
