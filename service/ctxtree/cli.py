@@ -219,7 +219,13 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from ctxtree.serving.app import ServeOptions, check_port_free, choose_ingress, serve_forever
+    from ctxtree.serving.app import (
+        ServeOptions,
+        check_port_free,
+        choose_ingress,
+        joins_cluster,
+        serve_forever,
+    )
     from ctxtree.tree.composite import CompositePolicy
 
     _check_run_dir(args.run_dir, tree=True)  # refuse an unfinished tree before Ray starts
@@ -236,7 +242,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     ):
         if value <= 0:
             raise ConfigError(flag, value, "must be above 0")
-    joined = bool(args.address or os.environ.get("RAY_ADDRESS"))
+    joined = joins_cluster(args.address)
     ingress = choose_ingress(args.ingress, joined=joined, replicas=args.replicas)
     if not joined:
         check_port_free(args.host, args.port)

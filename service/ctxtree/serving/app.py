@@ -245,6 +245,12 @@ def direct_ingress_env(port: int) -> dict[str, str]:
     }
 
 
+def joins_cluster(address: str | None) -> bool:
+    """Whether serving joins a running Ray cluster (``--address`` or ``RAY_ADDRESS``)
+    rather than starting a local Ray."""
+    return bool(address or os.environ.get("RAY_ADDRESS"))
+
+
 def choose_ingress(requested: str, *, joined: bool, replicas: int) -> Literal["direct", "proxy"]:
     """``--ingress``: "auto" is direct where it can be (a local Ray, one replica), else the
     proxy; "direct" where it cannot be is refused before Ray starts."""
@@ -299,7 +305,7 @@ def serve_forever(run_dir: str, options: ServeOptions) -> None:
             signal.signal(sig, lambda *_: stop.set())
 
     arm()
-    joining = bool(options.address or os.environ.get("RAY_ADDRESS"))
+    joining = joins_cluster(options.address)
     direct = choose_ingress(options.ingress, joined=joining, replicas=options.replicas) == "direct"
     if direct:  # before Ray starts: its processes inherit this environment
         os.environ.update(direct_ingress_env(options.port))
