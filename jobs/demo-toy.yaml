@@ -35,3 +35,4 @@ training:
 # clustering.
 tree:
   prune: false
+  init: scratch   # Algorithm 1 as the paper runs it: children from scratch, no judgement

@@ -30,10 +30,12 @@ training:
   algorithm: ppo
   env_steps: 8000
 # prune off: the toy's best action does not depend on the context, so the split would be
-# undone (see jobs/demo-toy.yaml); this job shows Figure 2's clustering and the comparison.
+# undone (see jobs/demo-toy.yaml); this job shows Figure 2's clustering and the comparison,
+# with the paper's children (from scratch, as the baselines' cluster policies start).
 tree:
   max_depth: 1
   prune: false
+  init: scratch
 experiment:
   seeds: [0]
   generalisation: true  # interpolation and extrapolation sets too (CARL's protocol)

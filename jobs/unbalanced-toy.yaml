@@ -38,3 +38,4 @@ tree:
   budget: proportional
   min_node_steps: 1000
   prune: false
+  init: scratch   # the paper's children: the benches' tree shape, unjudged

@@ -29,15 +29,17 @@
 # 8. With MATCHED=1, each job also as <job>-matched: the late tree with the paper's children
 #    (tree.init=scratch, not the continued parent): the paper's tree judged after the whole
 #    budget against the compute-matched alternative; beside the late tree it isolates how the
-#    children start. With judge_against=best it is ctxtree's default tree (since 2026-12-21).
+#    children start. With judge_against=best it was ctxtree's default tree from 2026-12-21 to
+#    2026-12-24.
 # 9. With BEST=1, each finished <job>-matched also as <job>-best: its trees judged again
 #    against the continuation, or the parent as it stands where significantly ahead of it
 #    (tree.judge_against=best), and Algorithm 1 evaluated again, from the matched run's
 #    checkpoints, no training (scripts/rejudge.py: the matched tree judges after its
 #    children's whole budget, so the replay is what a run with that setting trains and plays).
-# 10. With FRESH=1, each job also as <job>-fresh: ctxtree's default tree as it stands (no tree
-#    judgement named on the command line) trained for real on seeds 5-9 (FRESH_SEEDS), which
-#    no variant or default was chosen on: the out-of-sample check of the default.
+# 10. With FRESH=1, each job also as <job>-fresh: ctxtree's default tree from 2026-12-21 to
+#    2026-12-24 (BEST_TREE: the matched tree judged against the best of parent and
+#    continuation) trained for real on seeds 5-9 (FRESH_SEEDS), which no variant or default
+#    was chosen on: the out-of-sample check of that default.
 # 11. With PAPER_FRESH=1, each job also as <job>-paper-fresh: the paper's tree (PAPER_TREE) on
 #    the same fresh seeds, so that the default is set beside it out of sample too.
 # 12. With PROBE_FRESH=1, each job also as <job>-probe-fresh: the probed tree (PROBE_TREE:
@@ -88,15 +90,16 @@ declare -A PILOT_JOB=([pendulum]=dummy-pendulum [cartpole]=dummy-cartpole
                       [cartpole500]=dummy-cartpole-500)
 declare -A PILOT_STEPS=([pendulum]=400000 [cartpole]=100000 [acrobot]=200000 [asset]=100000
                         [cartpole500]=300000)
-# The paper's judgement, named in full since the defaults became the matched tree's (2026-12-21):
-# the main run of each job is the paper's tree.
-PAPER_TREE=(--set tree.judge_against=parent --set tree.undo=whole
+# The paper's tree (its children from scratch, no probe, its judgement), named in full since
+# the defaults moved off it (2026-12-21, 2026-12-24): the main run of each job is the paper's tree.
+PAPER_CHILDREN=(--set tree.init=scratch --set tree.probe_at=null)
+PAPER_TREE=("${PAPER_CHILDREN[@]}" --set tree.judge_against=parent --set tree.undo=whole
             --set tree.keep_child=significant --set tree.net_gain_test=point)
 # The tree whose children earn their budget (docs/method.md, "Children that earn their budget").
 # Its judging point is set apart so that the late tree's command names one (judge_at=1.0).
 # MATCHED_TREE keeps the paper's scratch children, so how children start is set apart too.
 MATCHED_JUDGE=(--set tree.judge_against=continued --set tree.undo=partial
-               --set tree.net_gain_test=interval)
+               --set tree.net_gain_test=interval --set tree.probe_at=null)
 CONTINUED_TREE=(--set tree.init=continue "${MATCHED_JUDGE[@]}")
 EARNED_TREE=("${CONTINUED_TREE[@]}" --set tree.judge_at=0.5 --set tree.keep_child=significant)
 POOLED_TREE=("${EARNED_TREE[@]}" --set tree.keep_child=ahead)
@@ -105,6 +108,9 @@ LATE_TREE=("${CONTINUED_TREE[@]}" --set tree.keep_child=ahead --set tree.judge_a
 MATCHED_TREE=(--set tree.init=scratch "${MATCHED_JUDGE[@]}" --set tree.keep_child=ahead
               --set tree.judge_at=1.0)
 PROBE_TREE=(--set tree.init=continue --set tree.probe_at=0.25)
+# The default before the probed tree (2026-12-21 to 2026-12-24): the matched tree judged
+# against the best of parent and continuation (step 10's run, named so that it stays that).
+BEST_TREE=("${PAPER_CHILDREN[@]}")
 EARNED_METHODS=(--set "experiment.methods=[algo1,base,base_fair]"
                 --set "experiment.baseline_architecture=[f1]")
 declare -A EXTRA=([contextual-asset-allocation]="experiment.algorithms=[ppo,a2c,appo]")
@@ -266,7 +272,7 @@ for job in "${@:-${ORDER[@]}}"; do
   args=(--set "experiment.seeds=$SEEDS" "${budget[@]}")
   run_unless_finished "$job" "jobs/$job.yaml" "${args[@]}" "${PAPER_TREE[@]}"
   if [[ -z ${SKIP_NOPRUNE:-} && " ${NOPRUNE[*]} " == *" $job "* ]]; then
-    run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false
+    run_unless_finished "$job-noprune" "jobs/$job.yaml" "${args[@]}" --set tree.prune=false "${PAPER_CHILDREN[@]}"
   fi
   if [[ -n ${EARNED:-} ]]; then
     run_unless_finished "$job-earned" "jobs/$job.yaml" "${args[@]}" "${EARNED_TREE[@]}" \
@@ -291,7 +297,7 @@ for job in "${@:-${ORDER[@]}}"; do
   if [[ -n ${BEST:-} ]]; then rejudge_and_report "$job"; fi
   if [[ -n ${FRESH:-} ]]; then
     run_unless_finished "$job-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \
-      "${budget[@]}" "${EARNED_METHODS[@]}"
+      "${budget[@]}" "${BEST_TREE[@]}" "${EARNED_METHODS[@]}"
   fi
   if [[ -n ${PAPER_FRESH:-} ]]; then
     run_unless_finished "$job-paper-fresh" "jobs/$job.yaml" --set "experiment.seeds=$FRESH_SEEDS" \

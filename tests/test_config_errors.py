@@ -62,9 +62,13 @@ CASES = {
         _set(_pend(), ["tree"], {"probe_at": 0.5, "judge_at": 0.5}),
         "tree.probe_at = 0.5: must be below tree.judge_at (0.5)",
     ),
+    "a judgement at or before the default probe": (
+        _set(_pend(), ["tree"], {"judge_at": 0.25}),
+        "tree.probe_at = 0.25: must be below tree.judge_at (0.25); null for no probe",
+    ),
     "a probe without prune": (
-        _set(_pend(), ["tree"], {"prune": False, "probe_at": 0.25}),
-        "tree.probe_at = 0.25: needs tree.prune: true",
+        _set(_pend(), ["tree"], {"prune": False, "probe_at": 0.4}),
+        "tree.probe_at = 0.4: needs tree.prune: true",
     ),
     "unknown env family": (_set(_pend(), ["env", "family"], "mujoco"), "env.family"),
     "unknown feature param": (

@@ -100,8 +100,9 @@ def test_training_contexts_reach_their_leaf_and_unseen_ones_their_rule(experimen
 
 
 def test_the_critic_matched_oracle_is_algo1_when_the_tree_finds_the_true_groups(experiment):
-    """Same clusters, same critic, same budget and seed: oracle-f1 trains algo1's leaves
-    again, so every paired episode returns the same; the F0 oracle differs (the critic)."""
+    """Same clusters, same critic, same budget and seed, both from scratch (the job's
+    ``tree.init: scratch``): oracle-f1 trains algo1's leaves again, so every paired episode
+    returns the same; the F0 oracle differs (the critic)."""
     run_dir, stdout = experiment
     assert _results(run_dir).loc["algo1", "ari"] == pytest.approx(1.0)
     ep = pd.read_parquet(run_dir / "cells" / CELL / "episodes.parquet")
@@ -112,6 +113,38 @@ def test_the_critic_matched_oracle_is_algo1_when_the_tree_finds_the_true_groups(
     assert np.allclose(table["algo1"], table["oracle-f1"], atol=1e-9)
     assert not np.allclose(table["algo1"], table["oracle"])
     assert "is the F1 critic" in stdout and "does clustering pay?" in stdout
+
+
+def test_with_continued_children_the_f1_oracle_starts_from_the_root_as_they_do(tmp_path):
+    """Children that start as their root continued (``tree.init: continue``): the F1 oracle's
+    policies restore the same root and train the same budget on the same (true) groups, so
+    they play algo1's leaves again, episode for episode, and count the root's env steps;
+    the F0 oracle, whose critic the root does not have, starts from scratch."""
+    run_dir = tmp_path / "continued"
+    overrides = [
+        "tree.init=continue",
+        "experiment.methods=[algo1,oracle]",
+        "experiment.baseline_architecture=[f0,f1]",
+        "experiment.held_out=false",
+        "experiment.generalisation=false",
+    ]
+    args = [a for o in overrides for a in ("--set", o)]
+    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cell = run_dir / "cells" / CELL
+    root = TreeStore(str(cell / "algo1")).read_tree().nodes["0"]
+    baselines = TreeStore(str(cell / "baselines")).read_tree().nodes
+    assert {baselines[f"oracle-f1.{i}"].start_steps for i in range(2)} == {root.env_steps}
+    assert {baselines[f"oracle.{i}"].start_steps for i in range(2)} == {0}
+    ep = pd.read_parquet(cell / "episodes.parquet")
+    paired = ep[(ep["protocol"] == "paired") & (ep["split"] == "train")]
+    table = paired.pivot_table(
+        index=["context_id", "episode_seed"], columns="method", values="return"
+    )
+    assert np.allclose(table["algo1"], table["oracle-f1"], atol=1e-9)
+    m = pd.read_parquet(cell / "methods.parquet").set_index("method")
+    own = sum(baselines[f"oracle-f1.{i}"].env_steps for i in range(2))
+    assert m.loc["oracle-f1", "env_steps"] == root.env_steps + own == m.loc["algo1", "env_steps"]
 
 
 def test_budgets_fair_base_gets_the_trees_total(experiment):

@@ -109,7 +109,7 @@ def test_scratch_children_far_behind_at_the_probe_stop_there(ray_local, tmp_path
     """The toy (no split can pay), the paper's scratch children probed at a quarter of their
     budget: the split is proposed, undone at the probe, and the continued parent trains what
     the children did not spend."""
-    job = _toy(probe_at=0.25)
+    job = _toy(init="scratch", probe_at=0.25)
     assert "(probed at 0.25)" in job_summary(job)
     run_dir = str(tmp_path / "probe")
     outcome = run_job(job, run_dir)
@@ -124,3 +124,29 @@ def test_scratch_children_far_behind_at_the_probe_stop_there(ray_local, tmp_path
         assert kid.status == NodeStatus.PRUNED and kid.env_steps < BUDGET / 2
     assert cont.env_steps >= 2 * BUDGET - spent  # the children's unspent steps
     assert outcome.env_steps == root.env_steps + spent + cont.env_steps
+
+
+def test_the_default_tree_continues_the_parent_and_undoes_a_split_with_nothing_to_gain(
+    ray_local, tmp_path
+):
+    """The default tree (children start as the root continued, probed at a quarter of their
+    budget) on the toy, where no split can pay: the split is proposed and undone, at its
+    probe or in full, the continued root serves every context, and every env step trained
+    is counted once."""
+    job = _toy()
+    assert (job.tree.init, job.tree.probe_at) == ("continue", 0.25)
+    assert "(probed at 0.25)" in job_summary(job)
+    assert "children start as the parent continued" in job_summary(job)
+    run_dir = str(tmp_path / "default")
+    outcome = run_job(job, run_dir)
+    state = TreeStore(run_dir).read_tree()
+    root, cont = state.nodes["0"], state.nodes["0.c"]
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    assert root.k == 2 and len(kids) == 2 and root.probe_gain is not None
+    assert root.split is False and root.split_verdict == Verdict.UNDONE
+    assert all(k.status == NodeStatus.PRUNED for k in kids)
+    assert [n.node_id for n in state.leaves()] == ["0"] and outcome.leaves == 1
+    assert outcome.env_steps == root.env_steps + cont.env_steps + sum(k.env_steps for k in kids)
+    if root.verdict_reason.startswith("at the probe"):  # the rest went to the continuation
+        assert all(k.env_steps < BUDGET / 2 for k in kids)
+        assert cont.env_steps >= 2 * BUDGET - sum(k.env_steps for k in kids)

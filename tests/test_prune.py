@@ -254,7 +254,7 @@ def test_a_verdict_sends_undone_contexts_to_the_continuation_with_the_unspent_bu
     """Partial undo: the losing child acts with the continuation, which now serves (and
     trains on) its contexts only, with that child's unspent budget; the kept child trains
     the rest of its budget. A whole undo gives the continuation every child's."""
-    job = _toy(judge_against="continued", judge_at=0.25, undo="partial")  # budget 8000
+    job = _toy(judge_against="continued", judge_at=0.25, probe_at=None, undo="partial")
 
     def state():
         root = NodeRecord("0", None, 0, "ppo", status=NodeStatus.DONE, n_contexts=40)
@@ -316,17 +316,20 @@ def _sign_toy() -> JobConfig:
         groups=[{"ids": [0, 19], "label": "neg"}, {"ids": [20, 39], "label": "pos"}],
     )
     data["training"]["env_steps"] = 4000
-    data["tree"] = {"max_depth": 1}
+    # The paper's children: at 4k env steps a node trains in few iterations, and children
+    # continued from the root play episode for episode as its continuation does at the probe
+    # (1k env steps on; a difference of exactly 0), so the probed default undoes the split.
+    data["tree"] = {"max_depth": 1, "init": "scratch", "probe_at": None}
     return parse_job(data)
 
 
 def test_a_split_that_does_not_pay_is_undone_and_the_alternative_serves(ray_local, tmp_path):
-    """The default tree on the toy (no split can pay): the children train their whole budget
-    from scratch and are judged against the parent continued for as many env steps (or the
-    parent as it stands where significantly ahead of it); the split is undone and that one
-    serves the root's contexts."""
+    """The matched tree on the toy (no split can pay): the paper's children train their whole
+    budget from scratch, unprobed, and are judged against the parent continued for as many
+    env steps (or the parent as it stands where significantly ahead of it); the split is
+    undone and that one serves the root's contexts."""
     run_dir = str(tmp_path / "toy")
-    outcome = run_job(_toy(), run_dir)
+    outcome = run_job(_toy(init="scratch", probe_at=None), run_dir)
     state = TreeStore(run_dir).read_tree()
     root, kids = state.nodes["0"], [state.nodes["0.0"], state.nodes["0.1"]]
     cont = state.nodes["0.c"]
@@ -353,7 +356,7 @@ def test_a_split_that_does_not_pay_is_undone_and_the_alternative_serves(ray_loca
     text = render_tree(run_dir)
     assert "pruned" in text and "2 pruned" in text
     # a rerun finds nothing to do and keeps the pruned split
-    again = run_job(_toy(), run_dir)
+    again = run_job(_toy(init="scratch", probe_at=None), run_dir)
     assert again.leaves == 1
     assert TreeStore(run_dir).read_tree().nodes["0.0"].status == NodeStatus.PRUNED
 
@@ -423,7 +426,12 @@ def test_early_judgement_stops_useless_children_and_the_continued_parent_trains_
     tree costs what the paper's (full-budget children) would, and the root's contexts are
     served by the continued parent."""
     job = _toy(
-        judge_against="continued", judge_at=0.25, undo="partial", init="parent", continuations=2
+        judge_against="continued",
+        judge_at=0.25,
+        probe_at=None,
+        undo="partial",
+        init="parent",
+        continuations=2,
     )
     run_dir = str(tmp_path / "early")
     outcome = run_job(job, run_dir)
@@ -490,6 +498,7 @@ def test_no_structure_while_the_root_still_learns_the_continued_parent_undoes_th
         "init": "parent",
         "judge_against": "continued",
         "judge_at": 0.25,
+        "probe_at": None,
         "undo": "partial",
         "net_gain_test": "interval",
         "continuations": 2,

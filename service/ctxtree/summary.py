@@ -6,6 +6,13 @@ from ctxtree.config import JobConfig, RangeSpec
 from ctxtree.families import family_spec
 from ctxtree.provenance import resolved_lines, resolved_settings, settings_hash
 
+CHILDREN_START = {
+    "continue": "as the parent continued",
+    "scratch": "from scratch",
+    "parent": "from the parent's weights",
+}
+"""How ``tree.init`` reads in the summary."""
+
 
 def _dist(spec: RangeSpec) -> str:
     first, last = spec.ids
@@ -90,7 +97,7 @@ def _tree_lines(job: JobConfig) -> list[str]:
             + f", children kept when {tree.keep_child}, undo {tree.undo}, "
             f"net gain by its {tree.net_gain_test}"
             + (" above the continuations' spread" if tree.noise_margin == "spread" else "")
-            + f", children start from {tree.init}"
+            + f", children start {CHILDREN_START[tree.init]}"
         )
     return lines
 

@@ -40,12 +40,16 @@ def check_judgement(job: JobConfig) -> None:
         )
     if tree.probe_at is not None and tree.probe_at >= tree.judge_at:
         raise ConfigError(
-            "tree.probe_at", tree.probe_at, f"must be below tree.judge_at ({tree.judge_at:g})"
+            "tree.probe_at",
+            tree.probe_at,
+            f"must be below tree.judge_at ({tree.judge_at:g}); null for no probe",
         )
     if tree.prune:
         return
     for name in ("judge_against", "judge_at", "probe_at", "undo", "net_gain_test", "keep_child"):
         value = getattr(tree, name)
+        if name == "probe_at" and value is None:  # no probe: what prune off means
+            continue
         if value != type(tree).model_fields[name].default:  # a stored job sets every field
             raise ConfigError(f"tree.{name}", value, "needs tree.prune: true")
 

@@ -37,12 +37,15 @@ class ClusteringConfig(StrictSection):
 class TreeConfig(StrictSection):
     """Algorithm 1's tree: split rule, depth, sizes, children's initialisation, budgets.
 
-    The defaults are the *matched tree*: the paper's children (from scratch, their whole
-    budget), each split judged against the parent continued for the same env steps (or the
-    parent as it stands where it is significantly ahead of that continuation), so a split
-    stays only where it beat what the same compute bought without it (docs/method.md,
-    "Children that earn their budget"). The paper's own judgement is ``judge_against:
-    parent, undo: whole, keep_child: significant, net_gain_test: point``.
+    The defaults are the *probed tree*: children start as their parent continued, each
+    split is probed at a quarter of its children's budget and undone there unless ahead
+    (the rest of the budget going to the parent's continuation), and a split that passes is
+    judged after the children's whole budget against the parent continued for the same env
+    steps (or the parent as it stands where it is significantly ahead of that
+    continuation), so a split stays only where it beat what the same compute bought without
+    it (docs/method.md, "Children that earn their budget"). The paper's children are
+    ``init: scratch, probe_at: null``; its judgement ``judge_against: parent, undo: whole,
+    keep_child: significant, net_gain_test: point``.
     """
 
     rule: Literal["paper", "structure"] = "paper"
@@ -57,12 +60,12 @@ class TreeConfig(StrictSection):
     """J: nodes at this depth never split (0: root only)."""
     min_cluster_size: Count = 5
     """A partition with a smaller child is not used."""
-    init: Literal["scratch", "parent", "continue"] = "scratch"
-    """Children start from scratch (the paper), from their parent's weights with their own
-    context and state statistics ("parent"), or as their parent continued ("continue": the
-    parent's whole algorithm restored - weights, statistics, optimiser - so a child starts
-    as the parent's policy and specialises on its own contexts, the same start as the
-    continuation it is judged against)."""
+    init: Literal["scratch", "parent", "continue"] = "continue"
+    """Children start as their parent continued ("continue", the default: the parent's whole
+    algorithm restored - weights, statistics, optimiser - so a child starts as the parent's
+    policy and specialises on its own contexts, the same start as the continuation it is
+    judged against), from scratch (the paper), or from their parent's weights with their
+    own context and state statistics ("parent")."""
     env_steps: Steps | None = None
     """Per-node budget; None uses training.env_steps."""
     budget: Literal["equal", "proportional"] = "equal"
@@ -101,14 +104,14 @@ class TreeConfig(StrictSection):
     """Share of a child's budget after which its split is judged (``prune``): 1 judges after
     the full budget; below 1 (early judgement), children train this share, are judged,
     and only the children that pay train the rest of their budget."""
-    probe_at: float | None = Field(default=None, gt=0, lt=1)
+    probe_at: float | None = Field(default=0.25, gt=0, lt=1)
     """Share of a child's budget after which its split is probed first (beyond the paper;
-    below ``judge_at``; None: no probe): a futility check, judged as at ``judge_at`` but
-    leniently (some child ahead of the alternative and the net gain's point estimate above
-    0). A split that fails it is undone there, its children's unspent budget going to the
-    continuation; one that passes trains on to ``judge_at`` and is judged in full. Children
-    that start from scratch are far behind a continued parent at a probe: use it with
-    ``init: continue``."""
+    below ``judge_at``; None: no probe, the paper's tree): a futility check, judged as at
+    ``judge_at`` but leniently (some child ahead of the alternative and the net gain's
+    point estimate above 0). A split that fails it is undone there, its children's unspent
+    budget going to the continuation; one that passes trains on to ``judge_at`` and is
+    judged in full. Children that start from scratch are far behind a continued parent at a
+    probe: with ``init: scratch`` set ``probe_at: null``."""
     undo: Literal["whole", "partial"] = "partial"
     """partial (the default): only the children that are better (``keep_child``) are kept,
     the others' contexts go back to the alternative; whole: a split that pays keeps all its

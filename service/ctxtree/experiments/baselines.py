@@ -10,12 +10,17 @@
 Each baseline is trained once per critic of ``experiment.baseline_architecture`` (F0 as the
 paper, F1 as Algorithm 1; see :mod:`ctxtree.experiments.methods` for the names). The
 baselines are flat "trees" of depth-0 nodes in their own run directory, trained side by side
-as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes.
+as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes. Where
+the tree's children start from their parent (``tree.init`` continue or parent), the F1
+cluster baselines (direct, oracle) start from the tree's root the same way (:class:`TreeStart`),
+so that ``algo1`` against ``oracle-f1`` still compares clusterings alone; the F0 ones, whose
+critic the root does not have, start from scratch as in the paper.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -28,10 +33,33 @@ from ctxtree.tree.composite import CompositePolicy
 from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.routing import ByGroup, NearestCentroid, Router, Single, UnseenRule
 from ctxtree.tree.store import TreeState, TreeStore
-from ctxtree.tree.trial import plan_trial
+from ctxtree.tree.trial import TrialPlan, node_budget, plan_trial
 from ctxtree.tree.tuners import train_policies
 
 BASELINES = ("base_fair", "base", "direct", "oracle")  # base_fair first: the longest trial
+CLUSTER_BASELINES = ("direct", "oracle")
+
+
+@dataclass(frozen=True)
+class TreeStart:
+    """Where Algorithm 1's children started from: its root's checkpoint, its env steps and
+    how (``tree.init``), for the F1 cluster baselines to start the same way."""
+
+    init: str
+    checkpoint: str
+    env_steps: int
+
+
+def tree_start(job: JobConfig, algo1_dir: str) -> TreeStart | None:
+    """How the tree in ``algo1_dir`` started its children; None for children from scratch."""
+    if job.tree.init == "scratch":
+        return None
+    root = TreeStore(algo1_dir).read_tree().nodes["0"]
+    return TreeStart(
+        init=job.tree.init,
+        checkpoint=root.trained_checkpoint(),
+        env_steps=root.start_steps + root.env_steps,
+    )
 
 
 def _node(node_id: str, job: JobConfig, members: np.ndarray, **extra) -> NodeRecord:
@@ -94,32 +122,46 @@ def baseline_nodes(*, job: JobConfig, contexts: ContextSet, methods: list[str]) 
     return [node for name in names for node in _method_nodes(name, job, contexts)]
 
 
+def _baseline_plan(
+    job: JobConfig, node: NodeRecord, *, fair_steps: int, start: TreeStart | None
+) -> TrialPlan:
+    """A baseline policy's trial: from scratch, or, for an F1 cluster baseline of a tree
+    whose children start from their parent, from the tree's root as those children do (its
+    weights, or its whole algorithm and ``start_steps``, so the budget is on top of it)."""
+    method = method_of_node(node.node_id)
+    fair = fair_steps if method.family == "base_fair" else None
+    plan = partial(plan_trial, job, node_id=node.node_id, members=node.members)
+    if start is None or method.family not in CLUSTER_BASELINES or method.critic != "f1":
+        return plan(architecture=method.critic, env_steps=fair)
+    if start.init == "parent":
+        return plan(parent_checkpoint=start.checkpoint)
+    node.start_steps = start.env_steps
+    budget = start.env_steps + node_budget(job, len(node.members))
+    return plan(restore_from=start.checkpoint, env_steps=budget)
+
+
 def method_of_node(node_id: str) -> MethodName:
     """The method a baseline node belongs to ("direct-f1.0" -> direct with F1)."""
     return MethodName.parse(node_id.split(".")[0])
 
 
 def train_baselines(
-    *, job: JobConfig, contexts: ContextSet, run_dir: str, methods: list[str], fair_steps: int
+    *,
+    job: JobConfig,
+    contexts: ContextSet,
+    run_dir: str,
+    methods: list[str],
+    fair_steps: int,
+    start: TreeStart | None = None,
 ) -> TreeState:
-    """Train (or resume) the baseline policies of one cell; ``fair_steps`` is base_fair's."""
+    """Train (or resume) the baseline policies of one cell; ``fair_steps`` is base_fair's,
+    ``start`` where the tree's children started (the F1 cluster baselines start there)."""
     store = TreeStore(run_dir)
     nodes = baseline_nodes(job=job, contexts=contexts, methods=methods)
     state, _ = store.start_or_resume(job, contexts, TreeState(nodes={n.node_id: n for n in nodes}))
     pending = state.pending()
     if pending:
-        plans = []
-        for n in pending:
-            method = method_of_node(n.node_id)
-            plans.append(
-                plan_trial(
-                    job,
-                    node_id=n.node_id,
-                    members=n.members,
-                    architecture=method.critic,
-                    env_steps=fair_steps if method.family == "base_fair" else None,
-                )
-            )
+        plans = [_baseline_plan(job, n, fair_steps=fair_steps, start=start) for n in pending]
         train_policies(
             job=job, store=store, contexts=contexts, nodes=pending, state=state, plans=plans
         )
@@ -187,7 +229,8 @@ def load_baseline(method: str, run_dir: str) -> MethodPolicy:
         name=method,
         clusters={n.node_id: np.asarray(n.members) for n in nodes},
         checkpoints={n.node_id: n.trained_checkpoint() for n in nodes},
-        env_steps=sum(n.env_steps for n in nodes),
+        # a cluster baseline started from the tree's root: the root's env steps once
+        env_steps=sum(n.env_steps for n in nodes) + max(n.start_steps for n in nodes),
         wall_s=sum(n.wall_s for n in nodes),
         router=Router.of_members(
             contexts=train,

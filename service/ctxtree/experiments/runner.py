@@ -29,7 +29,7 @@ from ctxtree.config.checks import check_tree
 from ctxtree.config.experiment import ExperimentConfig, Method
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
-from ctxtree.experiments.baselines import train_baselines
+from ctxtree.experiments.baselines import train_baselines, tree_start
 from ctxtree.experiments.generalisation import SHIFTS, shifted_contexts
 from ctxtree.experiments.methods import expand
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
@@ -160,12 +160,13 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: Ru
         return True
     cell_dir = out.uri
     cj, methods = cell_job(job, cell), methods_of(job)
-    dirs, fair_steps = {}, 0
+    dirs, fair_steps, start = {}, 0, None
     if "algo1" in methods:
         tree = run_job(cj, f"{cell_dir}/algo1")
         if not tree.ok:
             return False
         dirs["algo1"], fair_steps = f"{cell_dir}/algo1", tree.env_steps
+        start = tree_start(cj, dirs["algo1"])
     baselines = [m for m in methods if m != "algo1"]
     if baselines:
         state = train_baselines(
@@ -174,6 +175,7 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: Ru
             run_dir=f"{cell_dir}/baselines",
             methods=baselines,
             fair_steps=fair_steps,
+            start=start,
         )
         if any(n.status != NodeStatus.DONE for n in state.nodes.values()):
             return False

@@ -93,11 +93,14 @@ def plan_trial(
     members: list[int],
     architecture: Architecture = "f1",
     parent_checkpoint: str | None = None,
+    restore_from: str | None = None,
     env_steps: int | None = None,
 ) -> TrialPlan:
     """The plan of one policy of ``job`` on ``members``.
 
     Args:
+        restore_from: an algorithm checkpoint to train on from (``env_steps`` then counts
+            its env steps too).
         env_steps: a budget that overrides the tree's rule (the fair-budget base's).
     """
     return TrialPlan(
@@ -106,6 +109,7 @@ def plan_trial(
         env_steps=env_steps if env_steps is not None else node_budget(job, len(members)),
         architecture=architecture,
         parent_checkpoint=parent_checkpoint,
+        restore_from=restore_from,
         stop_return=job.tree.stop_return,
     )
 
