@@ -244,13 +244,14 @@ def default_lines(jobs: list[Path]) -> list[str]:
         "",
         "algo1 - fair F1 base [95% over seeds], seeds significantly above / below it of n. "
         f"Replayed (`<job>-best`, seeds {named['best']}): the matched run's trees judged "
-        "again under the default rule, which was chosen on five of these settings' seeds. "
-        f"Fresh (`<job>-fresh`, seeds {named['fresh']}): the default tree trained for real; "
+        "again under the matched tree's rule (the default from 2026-12-21 to 2026-12-24), "
+        "which was chosen on five of these settings' seeds. "
+        f"Fresh (`<job>-fresh`, seeds {named['fresh']}): that tree trained for real; "
         "no default was chosen on them. The paper tree, fresh (`<job>-paper-fresh`): the "
         "paper's tree trained on the same fresh seeds, against its own fair F1 base; the "
         "probed tree, fresh (`<job>-probe-fresh`): children that start as the parent "
         "continued, each split probed at a quarter of their budget (`tree.probe_at`), "
-        "likewise.",
+        "likewise; the default since 2026-12-24, by a rule set before its last runs.",
         "",
         "| setting | alg | replayed | fresh | both | the paper tree, fresh "
         "| the probed tree, fresh |",
