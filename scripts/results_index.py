@@ -139,7 +139,8 @@ def _spreads(jobs: list[Path]) -> dict[tuple[str, str], float]:
 
 def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
     """The summary plot and, per tree variant, the normalised IQM over settings and seeds,
-    beside the paper tree's on the same settings (variants ran on fewer of them)."""
+    beside the paper tree's on the same settings where a variant ran on fewer of them or on
+    other seeds."""
     rows, runs = [], {}
     seeds: dict[tuple[str, str, str], frozenset[int]] = {}
     spreads = _spreads(jobs) if jobs else {}
@@ -169,9 +170,9 @@ def answer_lines(root: Path, jobs: list[Path]) -> list[str]:
             f"bootstrap, {_settings(agg.n_tasks)} that can discriminate, {agg.n_runs} runs)"
         )
         same = [paper[k] for k in tasks if k in paper]
-        if variant != "paper" and same and len(same) < len(paper):
+        other = any(seeds[(variant, *k)] != seeds[("paper", *k)] for k in tasks if k in paper)
+        if variant != "paper" and same and (len(same) < len(paper) or other):
             ref = stratified_bootstrap_iqm(same)
-            other = any(seeds[(variant, *k)] != seeds[("paper", *k)] for k in tasks if k in paper)
             line += (
                 f"; the paper tree on the same {_settings(ref.n_tasks)}"
                 f"{', other training seeds' if other else ''}: {ref.value:+.3f} "

@@ -100,6 +100,25 @@ def test_a_variant_on_other_seeds_says_so_beside_the_paper_tree(tmp_path):
     assert "the paper tree on the same 1 setting, other training seeds: +1.000" in fresh
 
 
+def test_a_variant_on_every_setting_but_other_seeds_is_still_set_beside_the_paper_tree(
+    tmp_path,
+):
+    """Where a variant covers the paper tree's settings on the same seeds its line is the
+    comparison; on other seeds the paper tree's aggregate is named beside it."""
+    jobs = [
+        _answer_job(tmp_path, "pend", [1.0, 1.0, 1.0]),
+        _answer_job(tmp_path, "pend-earned", [3.0, 3.0, 3.0]),
+        _answer_job(tmp_path, "pend-fresh", [2.0, 2.0, 2.0]),
+    ]
+    cells = pd.read_csv(jobs[2] / "cells_train.csv")
+    cells.assign(seed=cells["seed"] + 5).to_csv(jobs[2] / "cells_train.csv", index=False)
+    lines = results_index.answer_lines(tmp_path, sorted(jobs))
+    (earned,) = [line for line in lines if line.startswith("- **earned tree**")]
+    (fresh,) = [line for line in lines if line.startswith("- **fresh tree**")]
+    assert "the paper tree on the same" not in earned
+    assert "the paper tree on the same 1 setting, other training seeds: +1.000" in fresh
+
+
 def test_the_default_tree_is_given_on_fresh_seeds_beside_its_replay_and_both(tmp_path):
     """<job>-fresh (seeds 5, 6) beside <job>-best (seeds 0, 1) and the four seeds together;
     a setting with no run on fresh seeds has no row, one with only the probed tree's has."""
