@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
+from typing import Literal
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class TreeStart:
     """Where Algorithm 1's children started from: its root's checkpoint, its env steps and
     how (``tree.init``), for the F1 cluster baselines to start the same way."""
 
-    init: str
+    init: Literal["parent", "continue"]
     checkpoint: str
     env_steps: int
 
