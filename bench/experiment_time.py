@@ -3,7 +3,9 @@ each baseline with the F0 and the F1 critic, 5 training seeds, N = 200 contexts)
 machine, end to end through ``ctxtree run``.
 
 Reports the wall time of the whole comparison (training, both protocols on training and
-held-out contexts) and Algorithm 1's total env steps over pi_base's. Targets (issue 22):
+held-out contexts) and Algorithm 1's total env steps over pi_base's in every seed's cell
+(the tree's spend varies by seed: a probed split that is undone stops early); the target
+is judged on the largest. Targets (issue 22):
 <= 30 min on 2 CPUs, and Algorithm 1's env steps <= 2x pi_base's.
 
     python bench/experiment_time.py [--steps N] [--set KEY=VALUE ...] [--repeats 1]
@@ -60,6 +62,28 @@ def run_once(run_dir: str, overrides: list[str]) -> float:
     return time.perf_counter() - start
 
 
+def _cells(run_dir: Path) -> dict[str, pd.DataFrame]:
+    """Each seed's cell of the comparison: its methods table (method, env_steps, wall_s)."""
+    paths = sorted(run_dir.glob("cells/*/methods.parquet"))
+    return {path.parent.name: pd.read_parquet(path) for path in paths}
+
+
+def cell_steps(run_dir: Path) -> dict[str, dict[str, int]]:
+    """Env steps per method in every cell (the probed tree's differ from seed to seed)."""
+    return {
+        cell: dict(zip(m["method"], m["env_steps"].astype(int), strict=True))
+        for cell, m in _cells(run_dir).items()
+    }
+
+
+def cell_walls(run_dir: Path) -> dict[str, dict[str, float]]:
+    """Wall seconds per method in every cell."""
+    return {
+        cell: dict(zip(m["method"], m["wall_s"].round(1), strict=True))
+        for cell, m in _cells(run_dir).items()
+    }
+
+
 def main() -> None:
     parser = bench_parser(__doc__)
     parser.add_argument("--set", action="append", default=[], help="extra job overrides")
@@ -78,9 +102,8 @@ def main() -> None:
     for _ in range(args.repeats):
         run_dir = tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
         walls.append(run_once(run_dir, overrides))
-    methods = pd.read_parquet(next(Path(run_dir).glob("cells/*/methods.parquet")))
-    steps = dict(zip(methods["method"], methods["env_steps"].astype(int), strict=True))
-    ratio = steps["algo1"] / steps["base"]
+    cells = cell_steps(Path(run_dir))
+    ratio = max(c["algo1"] / c["base"] for c in cells.values())
     minutes = statistics.median(walls) / 60
     path = write_result(
         name="experiment_time",
@@ -97,9 +120,12 @@ def main() -> None:
                 "median": round(minutes, 2),
                 "all": [round(w / 60, 2) for w in walls],
             },
-            "env_steps": steps,
+            "env_steps_per_cell": cells,
+            "algo1_over_base_env_steps_per_cell": {
+                cell: round(c["algo1"] / c["base"], 3) for cell, c in cells.items()
+            },
             "algo1_over_base_env_steps": round(ratio, 3),
-            "policy_wall_s": dict(zip(methods["method"], methods["wall_s"].round(1), strict=True)),
+            "policy_wall_s_per_cell": cell_walls(Path(run_dir)),
         },
         smoke=args.smoke,
     )

@@ -112,3 +112,36 @@ def test_same_step_autoreset_steps_like_gymnasiums_same_step_mode(job_name, step
             np.testing.assert_allclose(last[OBS], info_b["final_obs"][OBS][i], atol=1e-6)
             np.testing.assert_array_equal(last[CONTEXT], info_b["final_obs"][CONTEXT][i])
     assert ended >= 4
+
+
+def test_acrobot_steps_as_gymnasiums_acrobot_from_any_state():
+    """One step of every sub-env from random states and contexts equals gymnasium's Acrobot
+    with that sub-env's parameters (the vector env caches the context terms of ``_dsdt``)."""
+    from gymnasium.envs.classic_control.acrobot import AcrobotEnv
+
+    job = load_job(JOBS / "transformation-acrobot-mass.yaml")
+    cfg = env_config(family=job.env.family, contexts=sample_contexts(job.contexts))
+    vector = make_vector_env({**cfg, "num_envs": 16})
+    assert isinstance(vector, ContextualVectorEnv)
+    vector.reset(seed=0)
+    rng = np.random.default_rng(0)
+    names = ("LINK_MASS_1", "LINK_MASS_2", "LINK_LENGTH_1", "LINK_COM_POS_1", "LINK_COM_POS_2")
+    for trial in range(20):
+        vector.rows[:] = rng.integers(len(vector.contexts), size=16)
+        vector._on_contexts_changed()
+        limits = [np.pi, np.pi, 4 * np.pi, 9 * np.pi]
+        start = rng.uniform(-1, 1, size=(16, 4)) * limits
+        vector.state = start.copy()
+        vector._done[:] = False  # no sub-env restarts in this step (next-step autoreset)
+        actions = rng.integers(3, size=16)
+        vector.step(actions)
+        for i in range(16):
+            single = AcrobotEnv()
+            for name in (*names, "LINK_MOI"):
+                setattr(single, name, float(vector.param(name)[i]))
+            single.state = start[i].copy()
+            single.step(int(actions[i]))
+            np.testing.assert_allclose(
+                vector.state[i], single.state, rtol=1e-12, atol=1e-12, err_msg=f"{trial}/{i}"
+            )
+    assert len({float(m) for m in vector.param("LINK_MASS_2")}) > 1  # contexts differ

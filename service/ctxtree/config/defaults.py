@@ -17,7 +17,7 @@ from ctxtree.families import family_spec
 
 NO_VF_CLIP = 1e6
 
-DEFAULTS: dict[str, dict[str, float]] = {
+DEFAULTS: dict[str, dict[str, float | None]] = {
     # 16 env copies and 256-row minibatches: measured 2026-12-15 (F1, seed 0, 100-episode
     # paired evaluation; steps/s on a loaded 2-CPU machine) against 4 copies and 128 rows:
     # dummy-cartpole 40k 3198 vs 1895 steps/s, return 199.7 vs 200.0; dummy-acrobot 100k
@@ -55,12 +55,17 @@ DEFAULTS: dict[str, dict[str, float]] = {
         "standardize_advantages": True,
     },
     # APPO: V-trace (lambda 1), one pass per batch; lr 2e-3 reached 60-120 at 40k steps.
-    # 4 env copies as when this was measured (with 16, cartpole 40k reached 48.6).
+    # 4 env copies as when this was measured (with 16, cartpole 40k reached 48.6). Each pass
+    # is one gradient step on the whole batch (minibatch_size None): PPO's minibatches (10
+    # epochs of 512 rows of 2000-step batches on 16 copies) reached 184.0 against 185.3 on
+    # dummy-cartpole 40k and -175.5 against -148.2 on dummy-acrobot 100k, sweep seeds 0-2
+    # (bench/results/defaults_sweep_*_appo_minibatches.json; Pendulum's differ).
     "appo": {
         "lr": 2e-3,
         "lambda_": 1.0,
         "num_epochs": 1,
         "train_batch_size": 500,
+        "minibatch_size": None,
         "num_envs_per_env_runner": 4,
     },
 }
@@ -75,7 +80,8 @@ class ResolvedHyperparameters:
     lambda_: float
     train_batch_size: int
     minibatch_size: int | None
-    """None: the whole batch (A2C)."""
+    """None: the whole batch (A2C). APPO's is rounded to whole rollout fragments where the
+    config is built (:func:`ctxtree.training.algorithm.appo_minibatches`)."""
     num_epochs: int
     entropy_coeff: float
     vf_loss_coeff: float

@@ -45,7 +45,8 @@ class Hyperparameters(StrictSection):
     train_batch_size: Count | None = None
     """Env steps per training iteration."""
     minibatch_size: Count | None = None
-    """SGD minibatch size (PPO, APPO)."""
+    """SGD minibatch size (PPO, APPO; APPO's is rounded down to whole rollout fragments of
+    train_batch_size / env copies, at least one, since V-trace runs along each fragment)."""
     num_epochs: int | None = Field(default=None, ge=1, le=1000)
     """SGD passes over each batch (PPO, APPO; A2C always does one step)."""
     entropy_coeff: float | None = Field(default=None, ge=0)

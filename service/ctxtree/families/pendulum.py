@@ -65,7 +65,19 @@ SPEC = FamilySpec(
         # (bench/results/defaults_sweep_pendulum_appo_g09.json): PPO's gamma 0.9, lambda 0.95
         # and lr 1e-3 reached -1226 (-1179, -1273) where gamma 0.95 / lambda 0.1 / lr 2e-3
         # reached -1389 (-1206, -1573); 2000-step batches on 16 copies ran 3.4x faster but
-        # reached -1528.
-        "appo": {"gamma": 0.9, "lambda_": 0.95, "lr": 1e-3},
+        # reached -1528 (one gradient step per pass, as APPO's minibatches were then).
+        # PPO's minibatches on them, seeds 0-2 (defaults_sweep_pendulum_appo_minibatches*.json):
+        # 10 epochs of 250-row minibatches (whole 125-step fragments) reached -1126 against
+        # -1370 for 6 whole-batch steps per 500-step batch, and with V-trace's lambda 1
+        # -1003.7 (-1000.6, -1004.2, -1006.3; 128 rows: -1043.1).
+        "appo": {
+            "gamma": 0.9,
+            "lambda_": 1.0,
+            "lr": 1e-3,
+            "num_epochs": 10,
+            "train_batch_size": 2000,
+            "minibatch_size": 256,
+            "num_envs_per_env_runner": 16,
+        },
     },
 )

@@ -12,7 +12,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, NamedTuple, Protocol, cast
 
 import numpy as np
 from ray.rllib.algorithms.algorithm import Algorithm
@@ -199,15 +199,41 @@ def _hyperparameters(cfg: AlgorithmConfig, hyper: ResolvedHyperparameters, algo:
     appo = cast(APPOConfig, cfg)  # on a small machine: local learner, no aggregator actors
     appo.learners(num_aggregator_actors_per_learner=0)
     appo.reporting(min_time_s_per_iteration=1)  # IMPALA's default of 10 s hides progress
+    fragment, minibatch = appo_minibatches(hyper, num_env_runners=cfg.num_env_runners)
+    appo.env_runners(rollout_fragment_length=fragment)
     appo.training(
         lambda_=hyper.lambda_,
         entropy_coeff=hyper.entropy_coeff,
         vf_loss_coeff=hyper.vf_loss_coeff,
         clip_param=hyper.clip_param,
         num_epochs=hyper.num_epochs,
-        minibatch_size=None,
+        minibatch_size=minibatch,
         use_kl_loss=False,
     )
+
+
+class AppoMinibatches(NamedTuple):
+    """How APPO cuts a train batch: rollout fragments, and minibatches of whole fragments."""
+
+    fragment: int
+    """Env steps per sub-env per sample (V-trace runs along each fragment)."""
+    minibatch: int | None
+    """Rows per SGD minibatch, a multiple of ``fragment``; None: the whole batch."""
+
+
+def appo_minibatches(hyper: ResolvedHyperparameters, *, num_env_runners: int) -> AppoMinibatches:
+    """``minibatch_size`` rounded down to whole rollout fragments (at least one).
+
+    IMPALA's minibatches are made of whole fragments (V-trace needs their time order), so
+    RLlib refuses a minibatch size that is not a multiple of the fragment length; the
+    fragment is what RLlib's "auto" would choose: the train batch over all env copies.
+    """
+    copies = hyper.num_envs_per_env_runner * max(1, num_env_runners)
+    fragment = max(1, hyper.train_batch_size // copies)
+    if hyper.minibatch_size is None:
+        return AppoMinibatches(fragment, None)
+    whole = max(fragment, hyper.minibatch_size // fragment * fragment)
+    return AppoMinibatches(fragment, min(whole, fragment * copies))
 
 
 def check_algorithm_config(job: JobConfig, contexts: ContextSet) -> None:
