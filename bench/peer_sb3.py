@@ -24,10 +24,11 @@ Recorded per family and algorithm: end-to-end env steps/s of training (sampling 
 start-up excluded) on each side, the ratio of ctxtree's to SB3's on the identical env (the
 targets: PPO >= 3x, A2C >= 2x) and on the user's env, the greedy return per seed, and the
 paired difference ctxtree - SB3 (identical env) per seed with its 95% t interval over seeds
-(target: not below 0); APPO's return against ctxtree PPO's (target: within 10%). Each run is
-appended to ``bench/runs/<name>.jsonl`` as it ends (committed: a bench of hours spans
-sessions), so an interrupted bench resumes where it stopped. Writes
-``bench/results/<name>.json``.
+(target: not below 0, read strictly: its lower bound >= 0; ``details.verdicts`` also gives
+the weaker reading, the interval not entirely below 0, which is no target); APPO's return
+against ctxtree PPO's (target: within 10%). Each run is appended to
+``bench/runs/<name>.jsonl`` as it ends (committed: a bench of hours spans sessions), so an
+interrupted bench resumes where it stopped. Writes ``bench/results/<name>.json``.
 
     python bench/peer_sb3.py [--seeds 10 11 12 13 14] [--families pendulum cartpole acrobot]
                              [--algorithms ppo a2c appo] [--smoke]
@@ -309,7 +310,7 @@ def summarise(runs: list[Run]) -> dict[str, dict[str, Any]]:
 
 def verdicts(summary: dict[str, dict[str, Any]], families: list[str]) -> dict[str, Any]:
     """Each target of the race, met or not, with the numbers that decide it."""
-    speed, returns, appo = {}, {}, {}
+    speed, returns, level, appo = {}, {}, {}, {}
     for key, row in summary.items():
         family, algorithm = key.split("/")
         f1 = row.get("ctxtree-f1")
@@ -318,14 +319,17 @@ def verdicts(summary: dict[str, dict[str, Any]], families: list[str]) -> dict[st
         if algorithm in SPEED_TARGETS and "vs_sb3-identical" in f1:
             vs = f1["vs_sb3-identical"]
             speed[key] = vs["speed_ratio_median"] >= SPEED_TARGETS[algorithm]
-            low = vs["paired_diff_95"][0]
+            low, high = vs["paired_diff_95"]
             returns[key] = bool(np.isfinite(low) and low >= 0)  # NaN (one seed): not shown
+            level[key] = bool(np.isfinite(high) and high >= 0)
         if algorithm == "appo" and f"{family}/ppo" in summary:
             ppo = summary[f"{family}/ppo"]["ctxtree-f1"]["return_mean"]
             appo[key] = f1["return_mean"] >= ppo - APPO_WITHIN * abs(ppo)
     return {
         "speed": speed,
         "return_not_below_sb3": returns,
+        # the weaker reading, not a target: the interval is not entirely below 0
+        "return_not_significantly_below_sb3": level,
         "appo_within_10pct_of_ppo": appo,
         "all_met": all([*speed.values(), *returns.values(), *appo.values()]),
         "families": families,
