@@ -222,7 +222,7 @@ class AppoMinibatches(NamedTuple):
 
 
 def appo_minibatches(hyper: ResolvedHyperparameters, *, num_env_runners: int) -> AppoMinibatches:
-    """``minibatch_size`` rounded down to whole rollout fragments (at least one).
+    """``minibatch_size`` rounded down to whole rollout fragments (at least one, at most all).
 
     IMPALA's minibatches are made of whole fragments (V-trace needs their time order), so
     RLlib refuses a minibatch size that is not a multiple of the fragment length; the
