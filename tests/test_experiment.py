@@ -23,6 +23,13 @@ from conftest import ALL_METHODS, JOBS
 CELL = "ppo-seed0"
 
 
+def _run_comparison(run_dir: Path, overrides: list[str]) -> None:
+    """``ctxtree run`` of the toy comparison with job overrides; it must succeed."""
+    args = [a for o in overrides for a in ("--set", o)]
+    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
 def _ctxtree(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
     return subprocess.run(
@@ -128,9 +135,7 @@ def test_with_continued_children_the_f1_oracle_starts_from_the_root_as_they_do(t
         "experiment.held_out=false",
         "experiment.generalisation=false",
     ]
-    args = [a for o in overrides for a in ("--set", o)]
-    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *args)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    _run_comparison(run_dir, overrides)
     cell = run_dir / "cells" / CELL
     root = TreeStore(str(cell / "algo1")).read_tree().nodes["0"]
     baselines = TreeStore(str(cell / "baselines")).read_tree().nodes
@@ -311,9 +316,7 @@ def test_report_of_a_budget_pilot_with_pi_base_only(tmp_path):
         "training.env_steps=2000",
         "experiment.held_out=false",
     ]
-    args = [a for o in overrides for a in ("--set", o)]
-    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *args)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    _run_comparison(run_dir, overrides)
     report = _ctxtree("report", str(run_dir))
     assert report.returncode == 0, report.stderr[-3000:]
     md = (run_dir / "report" / "report.md").read_text()

@@ -4,14 +4,17 @@ judged in full."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 import yaml
 
+from ctxtree.config import JobConfig
 from ctxtree.experiments.prune_text import prune_summary
 from ctxtree.job import parse_job
 from ctxtree.summary import job_summary
-from ctxtree.tree.driver import run_job
+from ctxtree.tree.driver import RunOutcome, run_job
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, Verdict
 from ctxtree.tree.prune import Judgement, finish_judgement
 from ctxtree.tree.schedule import next_work
@@ -105,17 +108,30 @@ def test_a_split_behind_at_its_probe_is_undone_there_and_gives_its_budget_back(r
     assert "(at the probe)" in prune_summary(state)
 
 
+class _TreeRun(NamedTuple):
+    """A real tree run on the toy: its outcome, tree, root, continued root and children."""
+
+    outcome: RunOutcome
+    state: TreeState
+    root: NodeRecord
+    cont: NodeRecord
+    kids: list[NodeRecord]
+
+
+def _run_tree(job: JobConfig, run_dir: str) -> _TreeRun:
+    outcome = run_job(job, run_dir)
+    state = TreeStore(run_dir).read_tree()
+    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    return _TreeRun(outcome, state, state.nodes["0"], state.nodes["0.c"], kids)
+
+
 def test_scratch_children_far_behind_at_the_probe_stop_there(ray_local, tmp_path):
     """The toy (no split can pay), the paper's scratch children probed at a quarter of their
     budget: the split is proposed, undone at the probe, and the continued parent trains what
     the children did not spend."""
     job = _toy(init="scratch", probe_at=0.25)
     assert "(probed at 0.25)" in job_summary(job)
-    run_dir = str(tmp_path / "probe")
-    outcome = run_job(job, run_dir)
-    state = TreeStore(run_dir).read_tree()
-    root, cont = state.nodes["0"], state.nodes["0.c"]
-    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    outcome, _, root, cont, kids = _run_tree(job, str(tmp_path / "probe"))
     assert root.k == 2 and len(kids) == 2  # a split was proposed ...
     assert root.split is False and root.split_verdict == Verdict.UNDONE  # ... and undone
     assert root.verdict_reason.startswith("at the probe") and root.probe_gain <= 0
@@ -137,11 +153,7 @@ def test_the_default_tree_continues_the_parent_and_undoes_a_split_with_nothing_t
     assert (job.tree.init, job.tree.probe_at) == ("continue", 0.25)
     assert "(probed at 0.25)" in job_summary(job)
     assert "children start as the parent continued" in job_summary(job)
-    run_dir = str(tmp_path / "default")
-    outcome = run_job(job, run_dir)
-    state = TreeStore(run_dir).read_tree()
-    root, cont = state.nodes["0"], state.nodes["0.c"]
-    kids = [n for n in state.nodes.values() if n.parent_id == "0" and n.role == NodeRole.CLUSTER]
+    outcome, state, root, cont, kids = _run_tree(job, str(tmp_path / "default"))
     assert root.k == 2 and len(kids) == 2 and root.probe_gain is not None
     assert root.split is False and root.split_verdict == Verdict.UNDONE
     assert all(k.status == NodeStatus.PRUNED for k in kids)
