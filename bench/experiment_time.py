@@ -68,20 +68,10 @@ def _cells(run_dir: Path) -> dict[str, pd.DataFrame]:
     return {path.parent.name: pd.read_parquet(path) for path in paths}
 
 
-def cell_steps(run_dir: Path) -> dict[str, dict[str, int]]:
-    """Env steps per method in every cell (the probed tree's differ from seed to seed)."""
-    return {
-        cell: dict(zip(m["method"], m["env_steps"].astype(int), strict=True))
-        for cell, m in _cells(run_dir).items()
-    }
-
-
-def cell_walls(run_dir: Path) -> dict[str, dict[str, float]]:
-    """Wall seconds per method in every cell."""
-    return {
-        cell: dict(zip(m["method"], m["wall_s"].round(1), strict=True))
-        for cell, m in _cells(run_dir).items()
-    }
+def per_cell(cells: dict[str, pd.DataFrame], column: str) -> dict[str, dict[str, float]]:
+    """One column of every cell's methods table, by method (the probed tree's env steps
+    differ from seed to seed)."""
+    return {cell: dict(zip(m["method"], m[column], strict=True)) for cell, m in cells.items()}
 
 
 def main() -> None:
@@ -102,7 +92,8 @@ def main() -> None:
     for _ in range(args.repeats):
         run_dir = tempfile.mkdtemp(prefix="ctxtree-exp-bench-")
         walls.append(run_once(run_dir, overrides))
-    cells = cell_steps(Path(run_dir))
+    tables = _cells(Path(run_dir))
+    cells = per_cell(tables, "env_steps")
     ratio = max(c["algo1"] / c["base"] for c in cells.values())
     minutes = statistics.median(walls) / 60
     path = write_result(
@@ -125,7 +116,10 @@ def main() -> None:
                 cell: round(c["algo1"] / c["base"], 3) for cell, c in cells.items()
             },
             "algo1_over_base_env_steps": round(ratio, 3),
-            "policy_wall_s_per_cell": cell_walls(Path(run_dir)),
+            "policy_wall_s_per_cell": {
+                cell: {m: round(w, 1) for m, w in walls.items()}
+                for cell, walls in per_cell(tables, "wall_s").items()
+            },
         },
         smoke=args.smoke,
     )
