@@ -74,6 +74,16 @@ def per_cell(cells: dict[str, pd.DataFrame], column: str) -> dict[str, dict[str,
     return {cell: dict(zip(m["method"], m[column], strict=True)) for cell, m in cells.items()}
 
 
+def root_speeds(run_dir: Path) -> dict[str, float]:
+    """Each cell's root's env steps per trial second: how fast this machine trained (a
+    shared machine's speed drifts; the minutes compare only at equal speeds)."""
+    out = {}
+    for path in sorted(run_dir.glob("cells/*/algo1/nodes.parquet")):
+        root = pd.read_parquet(path).set_index("node_id").loc["0"]
+        out[path.parents[1].name] = round(float(root["env_steps"] / root["wall_s"]), 1)
+    return out
+
+
 def main() -> None:
     parser = bench_parser(__doc__)
     parser.add_argument("--set", action="append", default=[], help="extra job overrides")
@@ -96,6 +106,7 @@ def main() -> None:
     cells = per_cell(tables, "env_steps")
     ratio = max(c["algo1"] / c["base"] for c in cells.values())
     minutes = statistics.median(walls) / 60
+    trial_s = sum(float(m["wall_s"].sum()) for m in tables.values())
     path = write_result(
         name="experiment_time",
         metric="wall time of the full Dummy-Pendulum comparison (every method, both critics, "
@@ -120,6 +131,9 @@ def main() -> None:
                 cell: {m: round(w, 1) for m, w in walls.items()}
                 for cell, walls in per_cell(tables, "wall_s").items()
             },
+            # how full the CPUs were (of the last run): trial seconds over CPU seconds
+            "trial_s_over_cpu_s": round(trial_s / (walls[-1] * (os.cpu_count() or 1)), 3),
+            "root_env_steps_per_s": root_speeds(Path(run_dir)),
         },
         smoke=args.smoke,
     )

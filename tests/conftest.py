@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -75,11 +76,34 @@ def tree_trials(run_dir: Path) -> dict[str, Path]:
     return out
 
 
+RAY_WORKER_PORTS_END = 19999
+"""The last of Ray's default worker ports (10002-19999)."""
+
+
 def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket() as s:
+    """A TCP port on 127.0.0.1 that nothing listens on right now, between Ray's worker
+    ports and the OS's ephemeral range: a port the OS picked (bind to 0) could be taken by
+    a Ray component that binds port 0 before the server under test binds it (seen in CI:
+    the test's HTTP request answered by a gRPC server)."""
+    low, high = RAY_WORKER_PORTS_END + 1, _ephemeral_start() - 1
+    for port in random.sample(range(low, high + 1), k=min(200, max(0, high - low + 1))):
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    with socket.socket() as s:  # no room below the ephemeral range on this machine
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _ephemeral_start() -> int:
+    """The first port of the OS's ephemeral range (Linux; 32768 elsewhere)."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
 
 
 def post_json(url: str, payload: bytes) -> tuple[int, dict]:

@@ -161,6 +161,22 @@ def test_budgets_fair_base_gets_the_trees_total(experiment):
     assert 8000 <= m.loc["base", "env_steps"] < 9000
 
 
+def test_baselines_train_in_the_trees_experiment_while_its_root_trains_alone(experiment):
+    """One Tune experiment per cell: a baseline takes the CPU the root leaves idle (pi_base
+    starts before the root ends), base_fair only once the tree is finished, and every
+    baseline's checkpoint is found from its store (in the tree's experiment, a sibling)."""
+    run_dir, _ = experiment
+    cell = run_dir / "cells" / CELL
+    tree = TreeStore(str(cell / "algo1")).read_tree().nodes
+    baselines = TreeStore(str(cell / "baselines")).read_tree().nodes
+    assert baselines["base"].trial_start < tree["0"].trial_end
+    assert baselines["base_fair"].trial_start >= max(n.trial_end for n in tree.values())
+    raw = pd.read_parquet(cell / "baselines" / "nodes.parquet")
+    assert raw["checkpoint"].str.startswith("../algo1/tune/tree/").all()
+    assert all(Path(n.trained_checkpoint()).is_dir() for n in baselines.values())
+    assert not (cell / "baselines" / "tune").exists()
+
+
 def test_report_renders_tables_plots_and_index(experiment):
     run_dir, _ = experiment
     report = run_dir / "report"

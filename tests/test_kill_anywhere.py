@@ -58,7 +58,7 @@ def _phase(stderr: str) -> str:
         (r"node 0: (training|\d+ env)", "root"),
         (r"node 0\.\S+: (training|\d+ env)", "inner nodes"),
         (r"node \S+: (split|leaf)", "embed/cluster/store"),
-        (r"training \d+ polic|node (base|direct|oracle)\S*: \d+", "baselines"),
+        (r"training \d+ polic|node (base|direct|oracle)\S*: (training|\d+)", "baselines"),
         (r"evaluating", "evaluation"),
         (r"cell \d/\d", "between cells"),
         (r"starting|resuming", "start"),

@@ -9,8 +9,10 @@
 
 Each baseline is trained once per critic of ``experiment.baseline_architecture`` (F0 as the
 paper, F1 as Algorithm 1; see :mod:`ctxtree.experiments.methods` for the names). The
-baselines are flat "trees" of depth-0 nodes in their own run directory, trained side by side
-as trials of one Tuner, each with the same per-policy budget as Algorithm 1's nodes. Where
+baselines are flat "trees" of depth-0 nodes in their own run directory, trained as trials of
+the tree's experiment beside its nodes (:mod:`ctxtree.experiments.baseline_trials`), or of one
+Tuner in a comparison without a tree, each with the same per-policy budget as Algorithm 1's
+nodes. Where
 the tree's children start from their parent (``tree.init`` continue or parent), the F1
 cluster baselines (direct, oracle) start from the tree's root the same way (:class:`TreeStart`),
 so that ``algo1`` against ``oracle-f1`` still compares clusterings alone; the F0 ones, whose
@@ -123,20 +125,28 @@ def baseline_nodes(*, job: JobConfig, contexts: ContextSet, methods: list[str]) 
     return [node for name in names for node in _method_nodes(name, job, contexts)]
 
 
-def _baseline_plan(
+def starts_from_tree(job: JobConfig, node_id: str) -> bool:
+    """Whether a baseline policy starts from the tree's root: an F1 cluster baseline of a
+    tree whose children start from their parent."""
+    method = method_of_node(node_id)
+    continued = job.tree.init != "scratch"
+    return continued and method.family in CLUSTER_BASELINES and method.critic == "f1"
+
+
+def baseline_plan(
     job: JobConfig, node: NodeRecord, *, fair_steps: int, start: TreeStart | None
 ) -> TrialPlan:
-    """A baseline policy's trial: from scratch, or, for an F1 cluster baseline of a tree
-    whose children start from their parent, from the tree's root as those children do (its
-    weights, or its whole algorithm and ``start_steps``, so the budget is on top of it)."""
+    """A baseline policy's trial: from scratch, or, for one that starts from the tree's root
+    (:func:`starts_from_tree`), as the tree's children do (its weights, or its whole
+    algorithm, the budget on top of the root's env steps: the node's ``start_steps``, which
+    its trainer sets); base_fair gets ``fair_steps``."""
     method = method_of_node(node.node_id)
     fair = fair_steps if method.family == "base_fair" else None
     plan = partial(plan_trial, job, node_id=node.node_id, members=node.members)
-    if start is None or method.family not in CLUSTER_BASELINES or method.critic != "f1":
+    if start is None or not starts_from_tree(job, node.node_id):
         return plan(architecture=method.critic, env_steps=fair)
     if start.init == "parent":
         return plan(parent_checkpoint=start.checkpoint)
-    node.start_steps = start.env_steps
     budget = start.env_steps + node_budget(job, len(node.members))
     return plan(restore_from=start.checkpoint, env_steps=budget)
 
@@ -152,17 +162,17 @@ def train_baselines(
     contexts: ContextSet,
     run_dir: str,
     methods: list[str],
-    fair_steps: int,
-    start: TreeStart | None = None,
 ) -> TreeState:
-    """Train (or resume) the baseline policies of one cell; ``fair_steps`` is base_fair's,
-    ``start`` where the tree's children started (the F1 cluster baselines start there)."""
+    """Train (or resume) the baseline policies of a cell without a tree, as the trials of
+    one Tuner (with a tree they train in its experiment:
+    :mod:`ctxtree.experiments.baseline_trials`); ``methods`` has no base_fair, whose
+    budget is the tree's."""
     store = TreeStore(run_dir)
     nodes = baseline_nodes(job=job, contexts=contexts, methods=methods)
     state, _ = store.start_or_resume(job, contexts, TreeState(nodes={n.node_id: n for n in nodes}))
     pending = state.pending()
     if pending:
-        plans = [_baseline_plan(job, n, fair_steps=fair_steps, start=start) for n in pending]
+        plans = [baseline_plan(job, n, fair_steps=0, start=None) for n in pending]
         train_policies(
             job=job, store=store, contexts=contexts, nodes=pending, state=state, plans=plans
         )

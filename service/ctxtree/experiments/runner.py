@@ -1,13 +1,16 @@
 """A comparison of methods (the paper's Section V) for every algorithm and seed of one job.
 
-Each (algorithm, seed) pair is a *cell*: Algorithm 1's tree, then the baselines as trials of
-one Tuner (base_fair gets the tree's total env steps), then both evaluation protocols, one Ray
-task per method. An experiment run directory holds:
+Each (algorithm, seed) pair is a *cell*: Algorithm 1's tree and the baselines as the trials
+of one Tune experiment (the baselines on the CPUs the tree leaves idle, each as soon as what
+it starts from exists: :mod:`ctxtree.experiments.baseline_trials`; base_fair gets the tree's
+total env steps), then both evaluation protocols, one Ray task per method. An experiment
+run directory holds:
 
 - ``job.json``, ``contexts.parquet`` (and ``held_out.parquet``, ``interpolation.parquet``,
   ``extrapolation.parquet`` when evaluated): the job and its contexts;
 - ``cells/<algorithm>-seed<s>/algo1/``: the tree (``ctxtree tree``/``status``/``serve`` work
-  on it), ``.../baselines/``: the baseline policies as a flat run directory;
+  on it), ``.../baselines/``: the baseline policies as a flat run directory (their trials'
+  checkpoints are in the tree's experiment, ``algo1/tune/tree``);
 - ``cells/<cell>/episodes.parquet``: every evaluation episode (method, protocol, split,
   policy, context, group, seed, return); ``clusters.parquet``: which policy owns which
   context; ``methods.parquet``: env steps and wall time per method.
@@ -29,7 +32,8 @@ from ctxtree.config.checks import check_tree
 from ctxtree.config.experiment import ExperimentConfig, Method
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.envs.effects import check_effects
-from ctxtree.experiments.baselines import train_baselines, tree_start
+from ctxtree.experiments.baseline_trials import BaselineTrials
+from ctxtree.experiments.baselines import train_baselines
 from ctxtree.experiments.generalisation import SHIFTS, shifted_contexts
 from ctxtree.experiments.methods import expand
 from ctxtree.experiments.protocols import EvalRequest, EvalResult, evaluate_method
@@ -160,29 +164,35 @@ def _run_cell(job: JobConfig, cell: Cell, splits: dict[str, ContextSet], out: Ru
         return True
     cell_dir = out.uri
     cj, methods = cell_job(job, cell), methods_of(job)
-    dirs, fair_steps, start = {}, 0, None
-    if "algo1" in methods:
-        tree = run_job(cj, f"{cell_dir}/algo1")
-        if not tree.ok:
-            return False
-        dirs["algo1"], fair_steps = f"{cell_dir}/algo1", tree.env_steps
-        start = tree_start(cj, dirs["algo1"])
     baselines = [m for m in methods if m != "algo1"]
-    if baselines:
+    dirs = {m: f"{cell_dir}/baselines" for m in baselines}
+    if "algo1" in methods:
+        dirs["algo1"] = f"{cell_dir}/algo1"
+        side = None
+        if baselines:  # trained in the tree's experiment, on the CPUs the tree leaves idle
+            side = BaselineTrials(
+                job=cj,
+                contexts=splits["train"],
+                run_dir=dirs[baselines[0]],
+                methods=baselines,
+                tree_dir=dirs["algo1"],
+            )
+        if not run_job(cj, dirs["algo1"], side=side).ok or not _all_done(side):
+            return False
+    elif baselines:
         state = train_baselines(
-            job=cj,
-            contexts=splits["train"],
-            run_dir=f"{cell_dir}/baselines",
-            methods=baselines,
-            fair_steps=fair_steps,
-            start=start,
+            job=cj, contexts=splits["train"], run_dir=dirs[baselines[0]], methods=baselines
         )
         if any(n.status != NodeStatus.DONE for n in state.nodes.values()):
             return False
-        dirs |= {m: f"{cell_dir}/baselines" for m in baselines}
     results = _evaluate(job, dirs, splits)
     write_cell(out, cell, results)
     return True
+
+
+def _all_done(side: BaselineTrials | None) -> bool:
+    """Every baseline trained beside the tree is done (none failed)."""
+    return side is None or all(n.status == NodeStatus.DONE for n in side.state.nodes.values())
 
 
 def _evaluate(job: JobConfig, dirs: dict[str, str], splits: dict[str, ContextSet]):

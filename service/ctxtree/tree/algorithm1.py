@@ -24,7 +24,6 @@ from ray.train import Checkpoint
 
 from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.storage_errors import storage_fault
 from ctxtree.training.policy import load_f1
 from ctxtree.tree.clustering import Partition, partition
 from ctxtree.tree.node import NodeRecord, NodeRole, NodeStatus, continuation_id
@@ -33,8 +32,8 @@ from ctxtree.tree.prune import Judgement, finish_judgement, judging_steps, start
 from ctxtree.tree.schedule import TreeWork, next_work, tree_finished
 from ctxtree.tree.split_rule import SplitDecision, decide_split
 from ctxtree.tree.store import NodeEmbeddings, TreeState, TreeStore
-from ctxtree.tree.trial import node_budget
-from ctxtree.tree.tuners import record_trial
+from ctxtree.tree.trial import PlanSource, node_budget
+from ctxtree.tree.tuners import record_ended_trial
 
 
 @dataclass(frozen=True)
@@ -58,21 +57,64 @@ class Next:
     """Nothing is left to train, judge or expand, and nothing is training."""
 
 
-class NodeExecutor(Protocol):
-    """Trains the tree's nodes: Tune's experiment, or one process."""
+class SideWork(Protocol):
+    """Trials an executor runs beside a tree on the CPUs it leaves idle (a comparison cell's
+    baselines; :mod:`ctxtree.tree.side_work`), offered after the tree's own nodes."""
 
-    def run(self, tree: Algorithm1) -> None:
-        """Train the nodes ``tree.next()`` offers and hand each ended training to
-        ``tree.trained()``, until ``tree.next()`` says the tree is finished."""
+    @property
+    def plans(self) -> PlanSource:
+        """Where a side trial finds its plan (read in the trial's process)."""
+        ...
+
+    @property
+    def storage_error(self) -> Exception | None:
+        """Set when recording a trial hit a full or unreachable storage: nothing more is
+        offered, the run stops resumable."""
+        ...
+
+    @property
+    def trial_ids(self) -> frozenset[str]:
+        """The node ids of these trials (never a tree node's)."""
+        ...
+
+    def next(self, tree: Algorithm1) -> str | None:
+        """A trial ready to start now beside ``tree`` (None: none for now)."""
+        ...
+
+    def running(self, node_ids: set[str]) -> None:
+        """Those of these trials that the executor is training now."""
+        ...
+
+    def trained(self, outcome: TrialOutcome) -> None:
+        """Record one ended trial."""
+        ...
+
+    def busy(self) -> bool:
+        """Some trial is offered or training."""
+        ...
+
+    def finished(self) -> bool:
+        """Nothing left to offer, nothing training."""
         ...
 
 
-def grow(tree: Algorithm1, executor: NodeExecutor) -> None:
+class NodeExecutor(Protocol):
+    """Trains the tree's nodes: Tune's experiment, or one process."""
+
+    def run(self, tree: Algorithm1, side: SideWork | None = None) -> None:
+        """Train the nodes ``tree.next()`` offers and hand each ended training to
+        ``tree.trained()``, until ``tree.next()`` says the tree is finished; with ``side``,
+        its trials too, on the CPUs the tree leaves idle (:mod:`ctxtree.tree.side_work`)."""
+        ...
+
+
+def grow(tree: Algorithm1, executor: NodeExecutor, *, side: SideWork | None = None) -> None:
     """Algorithm 1 until nothing is pending: finish what a killed run left (judgements,
-    expansions), then train the ready nodes, each ended one stepping the tree."""
+    expansions), then train the ready nodes, each ended one stepping the tree (and the side
+    work's trials beside them, until they are done too)."""
     tree.step()
-    if not tree.finished():
-        executor.run(tree)
+    if not tree.finished() or (side is not None and not side.finished()):
+        executor.run(tree, side)
 
 
 class Algorithm1:
@@ -193,18 +235,15 @@ class Algorithm1:
         self.live.discard(outcome.node_id)
         if node is None or node.status != NodeStatus.PENDING:
             return  # a resumed trial of a node recorded before the kill (it trained nothing)
-        fault = storage_fault(outcome.error)
-        if fault is not None:  # not the node's fault: it stays pending for the rerun
-            self.storage_error = type(fault)(f"node {node.node_id}'s trial: {fault}")
-            return
-        record_trial(
+        self.storage_error = record_ended_trial(
             node,
             self.state,
             checkpoint=outcome.checkpoint,
             metrics=outcome.metrics,
             error=outcome.error,
         )
-        self.step(changed=True)
+        if self.storage_error is None:
+            self.step(changed=True)
 
     def finished(self) -> bool:
         """Nothing left to train, judge or expand."""
@@ -218,15 +257,8 @@ class Algorithm1:
     def _store(self) -> None:
         """Write the tree (after every change); a full or unreachable storage stops new
         trainings (the last write stays)."""
-        if self.storage_error is not None:
-            return
-        try:
-            self.store.write_tree(self.state)
-        except OSError as err:
-            fault = storage_fault(err)
-            if fault is None:
-                raise
-            self.storage_error = type(fault)(f"writing the tree: {fault}")
+        if self.storage_error is None:
+            self.storage_error = self.store.write_tree_or_fault(self.state, what="the tree")
 
 
 def children(

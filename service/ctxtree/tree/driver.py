@@ -23,7 +23,7 @@ from ctxtree.envs.effects import check_effects
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import check_algorithm_config
 from ctxtree.training.resources import require_cluster_fits
-from ctxtree.tree.algorithm1 import Algorithm1, NodeExecutor, grow
+from ctxtree.tree.algorithm1 import Algorithm1, NodeExecutor, SideWork, grow
 from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.progress import log
 from ctxtree.tree.store import TreeState, TreeStore
@@ -64,11 +64,14 @@ def run_job(
     *,
     address: str | None = None,
     executor: ExecutorFactory = TuneExecutor,
+    side: SideWork | None = None,
 ) -> RunOutcome:
     """Run Algorithm 1 for ``job`` into ``run_dir`` (resuming a run of the same job there).
 
     Args:
         executor: what trains the nodes (Tune's experiment; the in-process one for tests).
+        side: trials to run beside the tree on the CPUs it leaves idle (a comparison cell's
+            baselines; :mod:`ctxtree.tree.side_work`); they record their own outcomes.
 
     Raises:
         ConfigError: before anything starts, for tree settings the job cannot meet or a run
@@ -89,16 +92,22 @@ def run_job(
     require_cluster_fits(job, contexts, ray.cluster_resources())
     tree = Algorithm1(job=job, store=store, contexts=contexts, state=state)
     try:
-        grow(tree, executor(job=job, store=store, contexts=contexts))
+        grow(tree, executor(job=job, store=store, contexts=contexts), side=side)
     except Exception:
-        if tree.storage_error is None:
+        if _storage_error(tree, side) is None:
             raise  # else Tune failed on the storage too: its fault below
-    if tree.storage_error is not None:
-        raise tree.storage_error
-    if not tree.finished():
+    fault = _storage_error(tree, side)
+    if fault is not None:
+        raise fault
+    if not tree.finished() or (side is not None and not side.finished()):
         pending = ", ".join(n.node_id for n in state.pending()) or "none"
         raise RuntimeError(f"the tree's executor ended early (pending: {pending})")
     return _outcome(store, state)
+
+
+def _storage_error(tree: Algorithm1, side: SideWork | None) -> Exception | None:
+    """A full or unreachable storage that stopped the tree or its side work."""
+    return tree.storage_error or (side.storage_error if side is not None else None)
 
 
 def _new_tree(job: JobConfig, contexts: ContextSet) -> TreeState:

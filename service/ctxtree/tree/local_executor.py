@@ -18,9 +18,10 @@ from ray.train import Checkpoint
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.envs.contexts import ContextSet
-from ctxtree.tree.algorithm1 import Algorithm1, TrialOutcome
+from ctxtree.tree.algorithm1 import Algorithm1, SideWork, TrialOutcome
+from ctxtree.tree.side_work import routed_plans, trial_source
 from ctxtree.tree.store import TreeStore
-from ctxtree.tree.trial import StoredPlans, train_node
+from ctxtree.tree.trial import PlanSource, StoredPlans, train_node
 
 POLL_S = 0.1
 """How often the loop looks again while only a judgement is running."""
@@ -55,19 +56,21 @@ class InProcessExecutor:
             )
         self.job, self.store, self.contexts = job, store, contexts
 
-    def run(self, tree: Algorithm1) -> None:
-        """Train what the tree offers, one node at a time, until it is finished."""
-        plans = StoredPlans(job=self.job, run_dir=self.store.run.location)
+    def run(self, tree: Algorithm1, side: SideWork | None = None) -> None:
+        """Train what the tree (and ``side``) offers, one node at a time, until it is
+        finished."""
+        source = trial_source(tree, side)
+        plans = routed_plans(StoredPlans(job=self.job, run_dir=self.store.run.location), side)
         while True:
-            offer = tree.next()
+            offer = source.next()
             if offer.finished:
                 return
             if offer.node_id is None:
                 time.sleep(POLL_S)  # a judgement is running
                 continue
-            tree.trained(self._train(offer.node_id, plans))
+            source.trained(self._train(offer.node_id, plans))
 
-    def _train(self, node_id: str, plans: StoredPlans) -> TrialOutcome:
+    def _train(self, node_id: str, plans: PlanSource) -> TrialOutcome:
         session = LocalSession(Path(self.store.run.location) / "local" / node_id)
         error = None
         try:

@@ -35,6 +35,7 @@ from ctxtree.integrity import (
     verify_checkpoint,
 )
 from ctxtree.run_dir import RunDir
+from ctxtree.storage_errors import storage_fault
 from ctxtree.tree.node import (
     NODE_SCHEMA,
     NodeRecord,
@@ -172,6 +173,18 @@ class TreeStore:
                 )
         return OpenedTree(self.read_tree() if resumed else first, resumed)
 
+    def write_tree_or_fault(self, state: TreeState, *, what: str) -> Exception | None:
+        """:meth:`write_tree`; a full or unreachable storage is returned (``what`` was being
+        written: the last write stays), any other error raised."""
+        try:
+            self.write_tree(state)
+        except OSError as err:
+            fault = storage_fault(err)
+            if fault is None:
+                raise
+            return type(fault)(f"writing {what}: {fault}")
+        return None
+
     def write_contexts(self, contexts: ContextSet, job_name: str) -> None:
         self.run.write_table(
             "contexts.parquet", contexts.to_arrow(metadata={"ctxtree.job": job_name})
@@ -223,18 +236,33 @@ class TreeStore:
             )
 
     def _stored_location(self, location: str | None) -> str | None:
-        """A checkpoint inside the run directory is stored relative to it (so the run can be
-        moved or copied, to another disk or bucket); one elsewhere as it is."""
-        prefix = self.run.location + "/"
-        if location is not None and location.startswith(prefix):
-            return location[len(prefix) :]
+        """A checkpoint inside the run directory is stored relative to it, one inside a
+        sibling (a comparison cell's baselines train in its tree's experiment) relative to
+        their parent, as ``../<sibling>/...``, so that the run (or the experiment) can be
+        moved or copied, to another disk or bucket; one elsewhere as it is."""
+        if location is None:
+            return None
+        inside, parent = self.run.location + "/", self._parent_location()
+        if location.startswith(inside):
+            return location[len(inside) :]
+        if parent is not None and location.startswith(parent + "/"):
+            return "../" + location[len(parent) + 1 :]
         return location
 
     def _location(self, stored: str | None) -> str | None:
         """Inverse of :meth:`_stored_location` (absolute paths and URIs of older runs too)."""
         if stored is None or "://" in stored or stored.startswith("/"):
             return stored
+        parent = self._parent_location()
+        if stored.startswith("../") and parent is not None:
+            return f"{parent}/{stored[3:]}"
         return f"{self.run.location}/{stored}"
+
+    def _parent_location(self) -> str | None:
+        """The location of the directory that holds the run directory (None at the top of
+        a disk or bucket)."""
+        parent = self.run.location.rpartition("/")[0]
+        return None if not parent or parent.endswith(":/") else parent
 
     def has_tree(self) -> bool:
         return self.run.exists("nodes.parquet")

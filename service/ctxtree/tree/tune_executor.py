@@ -2,7 +2,8 @@
 nodes (one CPU each, as many at once as the cluster has CPUs; Tune runs are never nested in
 trials).
 
-Two thin adapters connect Tune to the tree they are given (:class:`Algorithm1`): a Searcher
+Two thin adapters connect Tune to the tree they are given (:class:`Algorithm1`, with any
+side work beside it: :mod:`ctxtree.tree.side_work`): a Searcher
 that proposes what ``tree.next()`` offers as trials (in a generator that a resume never takes
 for finished), and a Callback that tells the tree which trials are live and hands each ended
 one back. The experiment runs through ``tune.run``, which
@@ -29,9 +30,10 @@ from ctxtree.config import JobConfig
 from ctxtree.envs.contexts import ContextSet
 from ctxtree.interrupts import tune_running
 from ctxtree.run_dir import RunDir
-from ctxtree.tree.algorithm1 import Algorithm1, TrialOutcome
+from ctxtree.tree.algorithm1 import Algorithm1, SideWork, TrialOutcome
 from ctxtree.tree.live_view import LiveView
 from ctxtree.tree.progress import log
+from ctxtree.tree.side_work import TrialSource, routed_plans, trial_source
 from ctxtree.tree.store import TreeStore
 from ctxtree.tree.trial import StoredPlans, trial_trainable
 from ctxtree.tree.tune_logs import storage_noise_muted
@@ -42,10 +44,10 @@ EXPERIMENT = "tree"
 
 
 class NodeSearcher(Searcher):
-    """Proposes ``{"node_id": ..., "proposed_at": ...}`` for what the tree offers
-    (``proposed_at``: when, so that a trial can report how long it waited)."""
+    """Proposes ``{"node_id": ..., "proposed_at": ...}`` for what the tree (and its side
+    work) offers (``proposed_at``: when, so that a trial can report how long it waited)."""
 
-    def __init__(self, tree: Algorithm1) -> None:
+    def __init__(self, tree: TrialSource) -> None:
         super().__init__()
         self.tree = tree
 
@@ -84,7 +86,7 @@ class GrowthCallback(Callback):
     """Tells the tree which trials are live before Tune asks for more, and hands each ended
     trial back."""
 
-    def __init__(self, tree: Algorithm1) -> None:
+    def __init__(self, tree: TrialSource) -> None:
         self.tree = tree
 
     def on_step_begin(self, iteration: int, trials: list, **info: Any) -> None:
@@ -109,23 +111,25 @@ class TuneExecutor:
     def __init__(self, *, job: JobConfig, store: TreeStore, contexts: ContextSet) -> None:
         self.job, self.store, self.contexts = job, store, contexts
 
-    def run(self, tree: Algorithm1) -> None:
-        """Run the experiment until the tree is finished (or Tune stops: a signal)."""
+    def run(self, tree: Algorithm1, side: SideWork | None = None) -> None:
+        """Run the experiment until the tree (and ``side``) is finished (or Tune stops: a
+        signal)."""
         experiment = f"{self.store.run.tune_storage()}/{EXPERIMENT}"
         resume = resumable(experiment)
         if resume:
             log(f"restoring the tree's trials from {experiment}")
+        source = trial_source(tree, side)
         view = LiveView(tree) if LiveView.wanted() else None  # on a terminal
         callbacks = trial_callbacks(
             self.job,
             self.store,
-            extra=(GrowthCallback(tree), *([view] if view else [])),
+            extra=(GrowthCallback(source), *([view] if view else [])),
             progress_lines=view is None,
         )
         trainable = trial_trainable(
             job=self.job,
             contexts=self.contexts,
-            plans=StoredPlans(job=self.job, run_dir=self.store.run.location),
+            plans=routed_plans(StoredPlans(job=self.job, run_dir=self.store.run.location), side),
         )
         shown = console.live(view.lines) if view else contextlib.nullcontext()
         with tune_running(), storage_noise_muted(), shown:
@@ -137,7 +141,7 @@ class TuneExecutor:
                 callbacks=callbacks,
                 max_failures=self.job.tree.max_failures,
                 checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
-                search_alg=tree_search(tree),
+                search_alg=tree_search(source),
                 num_samples=-1,
                 # a node's trial runs in the process of an ended one (no process start per
                 # node: bench/tree_wall.py measured 1.36x -> 1.06x the lower bound)
@@ -148,7 +152,7 @@ class TuneExecutor:
             )
 
 
-def tree_search(tree: Algorithm1) -> TreeSearch:
+def tree_search(tree: TrialSource) -> TreeSearch:
     """The tree's searcher, as many trials at once as the cluster has CPUs (nodes proposed
     together start together)."""
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))

@@ -16,6 +16,7 @@ from ctxtree.envs.contexts import ContextSet
 from ctxtree.integrity import checkpoint_digest
 from ctxtree.interrupts import tune_running
 from ctxtree.run_dir import RunDir, location_of
+from ctxtree.storage_errors import storage_fault
 from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.progress import TrialProgress, log
 from ctxtree.tree.store import TreeState, TreeStore
@@ -117,6 +118,23 @@ def record_trial(
     ]
 
 
+def record_ended_trial(
+    node: NodeRecord,
+    state: TreeState,
+    *,
+    checkpoint: Checkpoint | None,
+    metrics: dict[str, Any],
+    error: str | None,
+) -> Exception | None:
+    """:func:`record_trial`, unless the trial ended on a full or unreachable storage: that is
+    not the node's fault, so it stays pending for the rerun and the fault is returned."""
+    fault = storage_fault(error)
+    if fault is not None:
+        return type(fault)(f"node {node.node_id}'s trial: {fault}")
+    record_trial(node, state, checkpoint=checkpoint, metrics=metrics, error=error)
+    return None
+
+
 def policies_tuner(
     *,
     job: JobConfig,
@@ -142,7 +160,9 @@ def policies_tuner(
             resume_errored=True,
         )
     config = run_config(job, store, name=POLICIES_EXPERIMENT)
-    return tune.Tuner(trainable, param_space=param_space, run_config=config)
+    # a trial runs in the process of an ended one, as the tree's nodes do (no process start)
+    reuse = tune.TuneConfig(reuse_actors=True)
+    return tune.Tuner(trainable, param_space=param_space, run_config=config, tune_config=reuse)
 
 
 def train_policies(
