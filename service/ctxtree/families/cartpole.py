@@ -33,5 +33,10 @@ SPEC = FamilySpec(
         # late: 4 / 6 ran 1.5x / 1.2x faster to 174.5 / 198.1 against 199.3 (seeds 0-2;
         # defaults_sweep_cartpole_ppo_epochs.json), so 10 stay.
         "ppo": {"lr": 1e-3, "minibatch_size": 512},
+        # APPO, 40k, sweep seeds 0-4 (defaults_sweep_cartpole_appo_epochs_seeds04.json): 4
+        # passes per batch draw reached 184.8 against 135.1 for one (2: 165.3, 8: 183.6 at
+        # 0.7x the speed). APPO's circular buffer reuses a batch as often as the learner
+        # thread gets to it, so its returns also move with the machine's timing.
+        "appo": {"num_epochs": 4},
     },
 )
