@@ -7,6 +7,7 @@ import pytest
 import torch
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.training_data import TrainingData
 from ray.rllib.evaluation.postprocessing import Postprocessing
 
 from ctxtree.envs import CONTEXT, OBS, env_config, make_env
@@ -63,10 +64,9 @@ def test_a2c_without_standardising_uses_the_advantages_as_computed(ray_local):
     algo = config.build_algo()
     try:
         learner = algo.learner_group._learner
-        episodes = algo.env_runner.sample(num_timesteps=256)
-        batch = learner._learner_connector(
-            rl_module=learner.module, batch={}, episodes=episodes, shared_data={}
-        )[DEFAULT_MODULE_ID]
+        sampled = algo.env_runner.sample(num_timesteps=256)  # an array rollout
+        batch = learner._make_batch_if_necessary(TrainingData(episodes=sampled))
+        batch = batch.policy_batches[DEFAULT_MODULE_ID]
         module = learner.module[DEFAULT_MODULE_ID].unwrapped()
         with torch.no_grad():
             raw = batch[Postprocessing.VALUE_TARGETS] - module.compute_values(batch)

@@ -1,4 +1,5 @@
-"""The bulk env runner: RLlib episode chunks that add up, continue, and carry what PPO needs."""
+"""The bulk env runner: RLlib episode chunks that add up, continue, and carry what PPO needs
+(for learners that take episodes; ctxtree's PPO and A2C take arrays: test_array_rollout.py)."""
 
 from __future__ import annotations
 
@@ -9,16 +10,24 @@ from ray.rllib.utils.metrics import EPISODE_RETURN_MEAN
 
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
+from ctxtree.models.learners import PPOLearner
 from ctxtree.training.algorithm import build_algorithm_config
 from ctxtree.training.env_runner import BulkEnvRunner
 
 from conftest import JOBS
 
 
+class EpisodeLearner(PPOLearner):
+    """ctxtree's PPO learner, taking episodes (as APPO's does) rather than array rollouts."""
+
+    takes_array_rollouts = False
+
+
 @pytest.fixture(scope="module")
 def runner(ray_local):
     job = load_job(JOBS / "dummy-cartpole.yaml")
-    algo = build_algorithm_config(job=job, contexts=sample_contexts(job.contexts)).build_algo()
+    config = build_algorithm_config(job=job, contexts=sample_contexts(job.contexts))
+    algo = config.learners(learner_class=EpisodeLearner).build_algo()
     yield algo.env_runner
     algo.stop()
 

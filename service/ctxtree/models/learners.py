@@ -37,13 +37,20 @@ from ray.rllib.core.learner.learner import ENTROPY_KEY, POLICY_LOSS_KEY, VF_LOSS
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 from ray.rllib.core.rl_module.apis import ValueFunctionAPI
 from ray.rllib.evaluation.postprocessing import Postprocessing
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import (
+    ALL_MODULES,
+    LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_IN,
+    LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_OUT,
+)
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
 from ray.rllib.utils.torch_utils import explained_variance
 
 from ctxtree.models.eager_torch import EagerAdam
 from ctxtree.models.minibatches import IndexedMinibatches
+from ctxtree.training.array_rollout import ArrayRollout, train_batch
 
 logger = logging.getLogger(__name__)
 
@@ -139,7 +146,37 @@ class LeanUpdateMixin:
         return cast(dict[Any, Any], gradients)
 
 
-class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, PPOTorchLearner):
+class ArrayBatchMixin:
+    """Builds the train batch from :class:`ArrayRollout` samples without episodes, exactly
+    as RLlib's PPO learner connector would from their episodes
+    (:mod:`ctxtree.training.array_rollout`); episodes still go through the connector."""
+
+    takes_array_rollouts = True
+
+    @override(Learner)
+    def _make_batch_if_necessary(self, training_data: Any) -> Any:
+        rollouts = training_data.episodes
+        if not rollouts or not all(isinstance(r, ArrayRollout) for r in rollouts):
+            return cast(Any, super())._make_batch_if_necessary(training_data)
+        learner = cast(TorchLearner, self)
+        (module_id,) = learner.module.keys()
+        config = cast(PPOConfig, learner.config.get_config_for_module(module_id))
+        columns = train_batch(
+            rollouts,
+            module=learner.module[module_id].unwrapped(),
+            gamma=config.gamma,
+            lambda_=config.lambda_,
+        )
+        rows = len(columns[Columns.LOSS_MASK])
+        # the two sizes RLlib's learner connector logs: episode steps in, rows out
+        learner.metrics.log_value(
+            (ALL_MODULES, LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_IN), sum(map(len, rollouts))
+        )
+        learner.metrics.log_value((ALL_MODULES, LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_OUT), rows)
+        return MultiAgentBatch({module_id: SampleBatch(columns)}, env_steps=rows)
+
+
+class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, ArrayBatchMixin, PPOTorchLearner):
     """RLlib's PPO learner: the same update, less overhead (module docstring)."""
 
     @override(PPOTorchLearner)

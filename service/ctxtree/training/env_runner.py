@@ -9,7 +9,11 @@ forward pass, one action draw from the module's own distribution (the draws RLli
 ``GetActions`` connector makes, so the same seed draws the same actions:
 :mod:`ctxtree.training.action_draws`), the
 Box-action unsquashing of ``NormalizeAndClipActions``, and one ``env.step``; the steps land
-in preallocated arrays and become ``SingleAgentEpisode`` chunks once per ``sample()``.
+in arrays, cut once per ``sample()`` into episode segments. A learner that builds its batch
+from arrays (``takes_array_rollouts``: ctxtree's PPO and A2C learners, one learner) gets
+them as one :class:`~ctxtree.training.array_rollout.ArrayRollout`; any other (APPO's, or
+several learners, whose samples RLlib shards by slicing episodes) gets
+``SingleAgentEpisode`` chunks.
 
 It applies to jobs without custom connectors (ctxtree's own) and to vector envs with
 next-step autoreset (every ctxtree env). Sampling whole episodes (``evaluate()``) and random
@@ -35,6 +39,7 @@ from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import WEIGHTS_SEQ_NO
 
 from ctxtree.training.action_draws import log_probs, sample_actions
+from ctxtree.training.array_rollout import ArrayRollout, Segment
 
 
 @dataclass
@@ -89,10 +94,43 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         # mode) switches nothing (ContextualModule.train skips a switch to the current mode).
         cast(torch.nn.Module, self.module).eval()
         chunk, ts = self._bulk_steps(num_timesteps, explore)
-        episodes, done = self._episodes(chunk, explore)
+        obs, arrays = self._arrays(chunk, explore)
+        segments = _segments(arrays)
+        as_arrays = self._array_rollouts
+        rollout: list[Any] = [self._rollout(obs, arrays, segments, ts)] if as_arrays else []
+        done = 0
+        for seg in segments:  # an episode chunk takes its sub-env's state before advancing it
+            if not as_arrays:
+                rollout.append(self._episode(obs, arrays, seg))
+            done += self._advance(seg, arrays)
         self._log_env_steps(metric=self._metrics_num_env_steps_sampled, num_steps=ts)
         self._increase_sampled_metrics(ts, done)
-        return episodes
+        return cast(list[SingleAgentEpisode], rollout)  # an ArrayRollout stands in for them
+
+    @property
+    def _array_rollouts(self) -> bool:
+        """Whether the learner takes :class:`ArrayRollout` (its class says so), and there is
+        one: RLlib shards the samples of several learners by slicing episodes."""
+        takes = getattr(self.config.learner_class, "takes_array_rollouts", False)
+        return bool(takes) and self.config.num_learners <= 1
+
+    def _rollout(
+        self,
+        obs: dict[str, np.ndarray],
+        arrays: dict[str, np.ndarray],
+        segments: list[Segment],
+        ts: int,
+    ) -> ArrayRollout:
+        return ArrayRollout(
+            obs=obs,
+            actions=arrays["actions"],
+            logp=arrays["logp"],
+            dist_inputs=arrays["inputs"],
+            rewards=arrays["rewards"],
+            weights_seq_no=int(self._weights_seq_no),
+            segments=tuple(segments),
+            steps=ts,
+        )
 
     def _env_seeds(self) -> list[int] | None:
         """One seed per sub-env, independent across training seeds and runners.
@@ -186,8 +224,10 @@ class BulkEnvRunner(SingleAgentEnvRunner):
         )
         return logp.numpy().reshape(inputs.shape[:2])
 
-    def _episodes(self, chunk: _Chunk, explore: bool) -> tuple[list[SingleAgentEpisode], int]:
-        """Cut the chunk's arrays into one episode (chunk) per sub-env segment."""
+    def _arrays(
+        self, chunk: _Chunk, explore: bool
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """The chunk's observations (step + 1, sub-env) and other columns (step, sub-env)."""
         obs = {k: np.stack([o[k] for o in chunk.obs]) for k in chunk.obs[0]}
         arrays = {
             "actions": np.stack(chunk.actions),
@@ -195,35 +235,17 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             "rewards": np.stack(chunk.rewards),
             "terminated": np.stack(chunk.terminated),
             "truncated": np.stack(chunk.truncated),
+            "restart": np.stack(chunk.restart),
         }
         arrays["logp"] = self._chunk_logp(arrays["inputs"], arrays["actions"], explore)
-        restart, ends = np.stack(chunk.restart), arrays["terminated"] | arrays["truncated"]
-        steps = len(chunk.actions)
-        episodes, done = [], 0
-        for i in range(self.num_envs):
-            start = 0
-            for t in range(steps):
-                if restart[t, i]:  # obs t+1 is the first of a new episode
-                    start = t + 1
-                elif ends[t, i]:
-                    episodes.append(self._episode(i, obs, arrays, start, t + 1))
-                    done += 1
-                    start = t + 1
-            if start < steps:  # an ongoing episode: continued by the next sample()
-                episodes.append(self._episode(i, obs, arrays, start, steps))
-        return episodes, done
+        return obs, arrays
 
     def _episode(
-        self, i: int, obs: dict[str, np.ndarray], arrays: dict[str, np.ndarray], a: int, b: int
+        self, obs: dict[str, np.ndarray], arrays: dict[str, np.ndarray], seg: Segment
     ) -> SingleAgentEpisode:
-        """Steps ``a..b-1`` of sub-env ``i`` (observations ``a..b``) as an episode chunk."""
-        run = self._running[i]
-        rewards = arrays["rewards"][a:b, i]
-        terminated, truncated = (
-            bool(arrays["terminated"][b - 1, i]),
-            bool(arrays["truncated"][b - 1, i]),
-        )
-        episode = SingleAgentEpisode(
+        """Segment ``seg`` as an episode chunk."""
+        run, i, a, b = self._running[seg.env], seg.env, seg.start, seg.end
+        return SingleAgentEpisode(
             id_=run.episode_id,
             observations=InfiniteLookbackBuffer(
                 cast(Any, {k: v[a : b + 1, i] for k, v in obs.items()})  # a finalised Dict
@@ -232,9 +254,9 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             infos=[{} for _ in range(b - a + 1)],
             actions=InfiniteLookbackBuffer(arrays["actions"][a:b, i]),
             action_space=self._vector_env.single_action_space,
-            rewards=InfiniteLookbackBuffer(rewards),
-            terminated=terminated,
-            truncated=truncated,
+            rewards=InfiniteLookbackBuffer(arrays["rewards"][a:b, i]),
+            terminated=seg.terminated,
+            truncated=seg.truncated,
             extra_model_outputs={
                 Columns.ACTION_LOGP: InfiniteLookbackBuffer(arrays["logp"][a:b, i]),
                 Columns.ACTION_DIST_INPUTS: InfiniteLookbackBuffer(arrays["inputs"][a:b, i]),
@@ -245,13 +267,46 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             t_started=run.t_started,
             len_lookback_buffer=0,
         )
-        run.t_started += b - a
-        run.length += b - a
-        run.ret += float(rewards.sum())
-        if terminated or truncated:
+
+    def _advance(self, seg: Segment, arrays: dict[str, np.ndarray]) -> bool:
+        """Carry the segment's sub-env episode forward; log it if it ended (True then)."""
+        run = self._running[seg.env]
+        run.t_started += seg.end - seg.start
+        run.length += seg.end - seg.start
+        run.ret += float(arrays["rewards"][seg.start : seg.end, seg.env].sum())
+        if seg.terminated or seg.truncated:
             self._log_episode_metrics(run.length, run.ret, time.perf_counter() - run.start_time)
-            self._running[i] = _Running(_new_id())
-        return episode
+            self._running[seg.env] = _Running(_new_id())
+            return True
+        return False
+
+
+def _segments(arrays: dict[str, np.ndarray]) -> list[Segment]:
+    """The chunk's episode segments, sub-env by sub-env, each in time order."""
+    restart, ends = arrays["restart"], arrays["terminated"] | arrays["truncated"]
+    steps, envs = restart.shape
+    segments = []
+    for i in range(envs):
+        start = 0
+        for t in range(steps):
+            if restart[t, i]:  # obs t+1 is the first of a new episode
+                start = t + 1
+            elif ends[t, i]:
+                segments.append(_segment(arrays, i, start, t + 1))
+                start = t + 1
+        if start < steps:  # an ongoing episode: continued by the next sample()
+            segments.append(_segment(arrays, i, start, steps))
+    return segments
+
+
+def _segment(arrays: dict[str, np.ndarray], i: int, a: int, b: int) -> Segment:
+    return Segment(
+        env=i,
+        start=a,
+        end=b,
+        terminated=bool(arrays["terminated"][b - 1, i]),
+        truncated=bool(arrays["truncated"][b - 1, i]),
+    )
 
 
 def _new_id() -> str:
