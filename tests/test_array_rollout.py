@@ -9,9 +9,9 @@ from ray.rllib.core.rl_module.multi_rl_module import MultiRLModule
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.models.a2c import A2CTorchLearner
+from ctxtree.models.array_rollout import ArrayRollout, train_batch
 from ctxtree.training import env_runner
 from ctxtree.training.algorithm import build_algorithm_config, train_policy
-from ctxtree.training.array_rollout import ArrayRollout, train_batch
 
 from conftest import JOBS
 

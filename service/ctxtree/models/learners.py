@@ -48,9 +48,9 @@ from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
 from ray.rllib.utils.torch_utils import explained_variance
 
+from ctxtree.models.array_rollout import ArrayRollout, train_batch
 from ctxtree.models.eager_torch import EagerAdam
 from ctxtree.models.minibatches import IndexedMinibatches
-from ctxtree.training.array_rollout import ArrayRollout, train_batch
 
 logger = logging.getLogger(__name__)
 
@@ -149,7 +149,7 @@ class LeanUpdateMixin:
 class ArrayBatchMixin:
     """Builds the train batch from :class:`ArrayRollout` samples without episodes, exactly
     as RLlib's PPO learner connector would from their episodes
-    (:mod:`ctxtree.training.array_rollout`); episodes still go through the connector."""
+    (:mod:`ctxtree.models.array_rollout`); episodes still go through the connector."""
 
     takes_array_rollouts = True
 

@@ -11,7 +11,7 @@ forward pass, one action draw from the module's own distribution (the draws RLli
 Box-action unsquashing of ``NormalizeAndClipActions``, and one ``env.step``; the steps land
 in arrays, cut once per ``sample()`` into episode segments. A learner that builds its batch
 from arrays (``takes_array_rollouts``: ctxtree's PPO and A2C learners, one learner) gets
-them as one :class:`~ctxtree.training.array_rollout.ArrayRollout`; any other (APPO's, or
+them as one :class:`~ctxtree.models.array_rollout.ArrayRollout`; any other (APPO's, or
 several learners, whose samples RLlib shards by slicing episodes) gets
 ``SingleAgentEpisode`` chunks.
 
@@ -38,8 +38,8 @@ from ray.rllib.env.utils.infinite_lookback_buffer import InfiniteLookbackBuffer
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import WEIGHTS_SEQ_NO
 
+from ctxtree.models.array_rollout import ArrayRollout, Segment
 from ctxtree.training.action_draws import log_probs, sample_actions
-from ctxtree.training.array_rollout import ArrayRollout, Segment
 
 
 @dataclass
