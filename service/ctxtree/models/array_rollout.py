@@ -16,7 +16,7 @@ standardisation), so a learner trains on exactly the batch it would have built.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -67,47 +67,58 @@ class ArrayRollout:
         return self.steps
 
 
-def _rows(rollout: ArrayRollout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per batch row: observation index, step index (the bootstrap row repeats the segment's
-    last step), sub-env, and whether the row is a bootstrap row."""
-    obs_t, step_t, env, boot = [], [], [], []
+class _Rows(NamedTuple):
+    """Per batch row of one rollout: where to read it and how its segment ends."""
+
+    obs_t: np.ndarray
+    """Observation index (the bootstrap row reads the segment's last observation)."""
+    step_t: np.ndarray
+    """Step index (the bootstrap row repeats the segment's last step)."""
+    env: np.ndarray
+    boot: np.ndarray
+    """Whether the row is a bootstrap row."""
+    terminated: np.ndarray
+    truncated: np.ndarray
+    """Set on a segment's last real row only (an unfinished segment is truncated there, as
+    ``AddOneTsToEpisodesAndTruncate`` marks it)."""
+
+
+def _rows(rollout: ArrayRollout) -> _Rows:
+    """Every batch row of the rollout, segment by segment, in RLlib's row order."""
+    parts: list[tuple[np.ndarray, ...]] = []
     for seg in rollout.segments:
         n = seg.end - seg.start
-        obs_t.append(np.arange(seg.start, seg.end + 1))
-        step_t.append(np.append(np.arange(seg.start, seg.end), seg.end - 1))
-        env.append(np.full(n + 1, seg.env))
-        boot.append(np.arange(n + 1) == n)
-    return np.concatenate(obs_t), np.concatenate(step_t), np.concatenate(env), np.concatenate(boot)
-
-
-def _ends(rollout: ArrayRollout) -> tuple[np.ndarray, np.ndarray]:
-    """The terminated and truncated columns: set on a segment's last real row only (an
-    unfinished segment is truncated there, as ``AddOneTsToEpisodesAndTruncate`` marks it)."""
-    terminated, truncated = [], []
-    for seg in rollout.segments:
-        last = np.zeros(seg.end - seg.start + 1, dtype=bool)
-        last[-2] = True
-        terminated.append(last & seg.terminated)
-        truncated.append(last & (seg.truncated or not seg.terminated))
-    return np.concatenate(terminated), np.concatenate(truncated)
+        boot = np.arange(n + 1) == n
+        last = np.roll(boot, -1)
+        parts.append(
+            (
+                np.arange(seg.start, seg.end + 1),
+                np.append(np.arange(seg.start, seg.end), seg.end - 1),
+                np.full(n + 1, seg.env),
+                boot,
+                last & seg.terminated,
+                last & (seg.truncated or not seg.terminated),
+            )
+        )
+    return _Rows(*(np.concatenate(column) for column in zip(*parts, strict=True)))
 
 
 def _columns(rollouts: list[ArrayRollout]) -> dict[str, Any]:
     """Every column but the GAE results, as numpy arrays in RLlib's row order and dtypes."""
     parts: list[dict[str, Any]] = []
     for r in rollouts:
-        obs_t, step_t, env, boot = _rows(r)
-        terminated, truncated = _ends(r)
+        rows = _rows(r)
+        obs_t, step_t, env = rows.obs_t, rows.step_t, rows.env
         rewards = r.rewards[step_t, env].astype(np.float32)
-        rewards[boot] = 0.0
+        rewards[rows.boot] = 0.0
         parts.append(
             {
                 Columns.OBS: {k: v[obs_t, env] for k, v in r.obs.items()},
                 Columns.ACTIONS: r.actions[step_t, env],
                 Columns.REWARDS: rewards,
-                Columns.TERMINATEDS: terminated,
-                Columns.TRUNCATEDS: truncated,
-                Columns.LOSS_MASK: ~boot,
+                Columns.TERMINATEDS: rows.terminated,
+                Columns.TRUNCATEDS: rows.truncated,
+                Columns.LOSS_MASK: ~rows.boot,
                 Columns.ACTION_LOGP: r.logp[step_t, env],
                 Columns.ACTION_DIST_INPUTS: r.dist_inputs[step_t, env],
                 WEIGHTS_SEQ_NO: np.full(len(env), r.weights_seq_no, dtype=np.int64),
