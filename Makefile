@@ -47,6 +47,7 @@ bench: setup
 	$(PY) bench/peer_sb3.py
 	$(PY) bench/envs.py
 	$(PY) bench/acting.py
+	$(PY) bench/array_rollouts.py
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py

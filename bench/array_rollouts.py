@@ -1,0 +1,113 @@
+"""Training speed of PPO and A2C with the array rollouts against RLlib's episodes path.
+
+Per family and algorithm (each job's defaults, F1 module, seed 10), one algorithm trains
+``--steps`` env steps per block, alternating two paths in the same process: the env runner
+hands the learner :class:`~ctxtree.models.array_rollout.ArrayRollout` arrays and the learner
+builds its batch from them (``takes_array_rollouts``), or the runner cuts episodes and RLlib's
+learner connector builds the batch (what ctxtree did before). Both build the same batch bit
+for bit (tests/test_array_rollout.py), so only the time differs. Headline: the smallest
+speed-up (best block of each path, interleaved) over the families and algorithms.
+
+    python bench/array_rollouts.py [--steps 8000 --repeats 5]
+    python bench/array_rollouts.py --smoke
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from ray.rllib.algorithms.algorithm import Algorithm
+
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+from ctxtree.ray_session import start_ray
+from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
+
+from common import RESULTS, bench_parser, min_median, write_result
+
+JOBS = RESULTS.parent.parent / "jobs"
+FAMILIES = {"pendulum": "dummy-pendulum", "cartpole": "dummy-cartpole", "acrobot": "dummy-acrobot"}
+PATHS = ("arrays", "episodes")
+
+
+def block_steps_per_s(algo: Algorithm, path: str, steps: int) -> float:
+    """Env steps/s of training iterations (sampling and update) until ``steps`` env steps,
+    on ``path``: the learner class says whether it takes arrays, read per ``sample()``."""
+    learner_class = algo.config.learner_class
+    learner_class.takes_array_rollouts = path == "arrays"
+    try:
+        if algo.env_runner._array_rollouts != (path == "arrays"):
+            raise RuntimeError(f"the env runner does not follow the learner to {path}")
+        begin = env_steps_of(algo.train())  # the path's first iteration is not timed
+        start, sampled = time.perf_counter(), begin
+        while sampled - begin < steps:
+            sampled = env_steps_of(algo.train())
+        return (sampled - begin) / (time.perf_counter() - start)
+    finally:
+        learner_class.takes_array_rollouts = True
+
+
+def measure(family: str, algorithm: str, *, steps: int, repeats: int) -> dict[str, Any]:
+    """Both paths' training steps/s (min and median over interleaved blocks)."""
+    job = load_job(JOBS / f"{FAMILIES[family]}.yaml")
+    contexts = sample_contexts(job.contexts)
+    config = build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=10)
+    if config.num_env_runners or config.num_learners:
+        raise ValueError(f"{family}/{algorithm}: the bench needs the local runner and learner")
+    if not getattr(config.learner_class, "takes_array_rollouts", False):
+        raise ValueError(f"{family}/{algorithm}: {config.learner_class} takes no arrays")
+    algo = config.build_algo()
+    try:
+        rates: dict[str, list[float]] = {path: [] for path in PATHS}
+        for _ in range(repeats):
+            for path in PATHS:
+                rates[path].append(block_steps_per_s(algo, path, steps))
+        return {
+            "num_envs": algo.env_runner.num_envs,
+            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
+            "speedup_best": max(rates["arrays"]) / max(rates["episodes"]),
+        }
+    finally:
+        algo.stop()
+
+
+def main() -> None:
+    parser = bench_parser(__doc__)
+    parser.add_argument("--steps", type=int, default=8000, help="env steps per timed block")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    steps, repeats = (200, 1) if args.smoke else (args.steps, args.repeats)
+    families = ["cartpole"] if args.smoke else list(FAMILIES)
+    start_ray()
+    results = {
+        f"{family}/{algorithm}": measure(family, algorithm, steps=steps, repeats=repeats)
+        for family in families
+        for algorithm in ("ppo", "a2c")
+    }
+    worst = min(results, key=lambda k: results[k]["speedup_best"])
+    for key, r in results.items():
+        rates = r["steps_per_s"]
+        print(
+            f"{key:14s} {r['num_envs']:2d} envs: arrays {rates['arrays']['median']:7.0f} "
+            f"episodes {rates['episodes']['median']:7.0f} steps/s (median); "
+            f"best x{r['speedup_best']:.2f}"
+        )
+    write_result(
+        name="array_rollouts",
+        metric="PPO/A2C training env steps/s with the array rollouts over RLlib's episodes "
+        "and learner connector, worst family/algorithm (best block of each, interleaved)",
+        value=round(results[worst]["speedup_best"], 3),
+        unit="x",
+        target=None,
+        passed=None,
+        details={"steps_per_block": steps, "repeats": repeats, "worst": worst, **results},
+        smoke=args.smoke,
+    )
+
+
+if __name__ == "__main__":
+    main()
