@@ -23,18 +23,13 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
 import ctxtree.training.env_runner as env_runner
-from ctxtree.envs.contexts import sample_contexts
-from ctxtree.job import load_job
-from ctxtree.ray_session import start_ray
 from ctxtree.training.action_draws import log_probs, sample_actions
-from ctxtree.training.algorithm import build_algorithm_config
 
-from common import RESULTS, bench_parser, min_median, write_result
-
-JOBS = RESULTS.parent.parent / "jobs"
-FAMILIES = {"pendulum": "dummy-pendulum", "cartpole": "dummy-cartpole", "acrobot": "dummy-acrobot"}
+from common import bench_parser, min_median, write_result
+from family_runs import per_family_algorithm
 
 
 def rllib_sample(dist_cls: Any, inputs: torch.Tensor) -> torch.Tensor:
@@ -63,11 +58,8 @@ def sample_seconds(runner: Any, path: str, steps: int) -> float:
         env_runner.sample_actions, env_runner.log_probs = PATHS["ctxtree"]
 
 
-def measure(family: str, algorithm: str, *, steps: int, repeats: int) -> dict[str, Any]:
+def measure(config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, Any]:
     """Both paths' sampling steps/s (min and median over interleaved repeats)."""
-    job = load_job(JOBS / f"{FAMILIES[family]}.yaml")
-    contexts = sample_contexts(job.contexts)
-    config = build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=10)
     algo = config.build_algo()
     try:
         runner = algo.env_runner
@@ -92,14 +84,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=9)
     args = parser.parse_args()
     steps, repeats = (200, 2) if args.smoke else (args.steps, args.repeats)
-    families = ["cartpole"] if args.smoke else list(FAMILIES)
-    start_ray()
-    results = {
-        f"{family}/{algorithm}": measure(family, algorithm, steps=steps, repeats=repeats)
-        for family in families
-        for algorithm in ("ppo", "a2c")
-    }
-    worst = min(results, key=lambda k: results[k]["speedup_best"])
+    results, worst = per_family_algorithm(
+        lambda _, config: measure(config, steps=steps, repeats=repeats), smoke=args.smoke
+    )
     for key, r in results.items():
         rates = r["steps_per_s"]
         print(

@@ -21,16 +21,13 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from ray.rllib.algorithms.algorithm import Algorithm
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
-from ctxtree.envs.contexts import sample_contexts
-from ctxtree.job import load_job
-from ctxtree.ray_session import start_ray
-from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
+from ctxtree.training.algorithm import env_steps_of
 
-from common import RESULTS, bench_parser, min_median, write_result
+from common import bench_parser, min_median, write_result
+from family_runs import per_family_algorithm
 
-JOBS = RESULTS.parent.parent / "jobs"
-FAMILIES = {"pendulum": "dummy-pendulum", "cartpole": "dummy-cartpole", "acrobot": "dummy-acrobot"}
 PATHS = ("arrays", "episodes")
 
 
@@ -51,15 +48,12 @@ def block_steps_per_s(algo: Algorithm, path: str, steps: int) -> float:
         learner_class.takes_array_rollouts = True
 
 
-def measure(family: str, algorithm: str, *, steps: int, repeats: int) -> dict[str, Any]:
+def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, Any]:
     """Both paths' training steps/s (min and median over interleaved blocks)."""
-    job = load_job(JOBS / f"{FAMILIES[family]}.yaml")
-    contexts = sample_contexts(job.contexts)
-    config = build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=10)
     if config.num_env_runners or config.num_learners:
-        raise ValueError(f"{family}/{algorithm}: the bench needs the local runner and learner")
+        raise ValueError(f"{key}: the bench needs the local runner and learner")
     if not getattr(config.learner_class, "takes_array_rollouts", False):
-        raise ValueError(f"{family}/{algorithm}: {config.learner_class} takes no arrays")
+        raise ValueError(f"{key}: {config.learner_class} takes no arrays")
     algo = config.build_algo()
     try:
         rates: dict[str, list[float]] = {path: [] for path in PATHS}
@@ -81,14 +75,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     steps, repeats = (200, 1) if args.smoke else (args.steps, args.repeats)
-    families = ["cartpole"] if args.smoke else list(FAMILIES)
-    start_ray()
-    results = {
-        f"{family}/{algorithm}": measure(family, algorithm, steps=steps, repeats=repeats)
-        for family in families
-        for algorithm in ("ppo", "a2c")
-    }
-    worst = min(results, key=lambda k: results[k]["speedup_best"])
+    results, worst = per_family_algorithm(
+        lambda key, config: measure(key, config, steps=steps, repeats=repeats), smoke=args.smoke
+    )
     for key, r in results.items():
         rates = r["steps_per_s"]
         print(

@@ -1,0 +1,62 @@
+"""The benches that time one algorithm per family job: its config, and the family loop.
+
+``acting`` and ``array_rollouts`` each compare two paths of one built algorithm, per family
+(dummy-pendulum, dummy-cartpole, dummy-acrobot: each job's defaults, F1 module) and algorithm
+(PPO, A2C), on reported seed 10 (nothing is tuned on a timing run); their headline is the
+family/algorithm with the smallest speed-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+
+from ctxtree.envs.contexts import sample_contexts
+from ctxtree.job import load_job
+from ctxtree.ray_session import start_ray
+from ctxtree.training.algorithm import build_algorithm_config
+
+JOBS = Path(__file__).resolve().parents[1] / "jobs"
+FAMILY_JOBS = {
+    "pendulum": "dummy-pendulum",
+    "cartpole": "dummy-cartpole",
+    "acrobot": "dummy-acrobot",
+}
+ALGORITHMS = ("ppo", "a2c")
+SEED = 10
+
+
+def family_algorithm_config(family: str, algorithm: str) -> AlgorithmConfig:
+    """The RLlib config of ``family``'s job (its contexts, F1) trained by ``algorithm``."""
+    job = load_job(JOBS / f"{FAMILY_JOBS[family]}.yaml")
+    contexts = sample_contexts(job.contexts)
+    return build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=SEED)
+
+
+class FamilyResults(NamedTuple):
+    """One measurement per ``family/algorithm`` key, and the key with the smallest speed-up."""
+
+    results: dict[str, dict[str, Any]]
+    worst: str
+
+
+def per_family_algorithm(
+    measure: Callable[[str, AlgorithmConfig], dict[str, Any]], *, smoke: bool
+) -> FamilyResults:
+    """``measure(key, config)`` for every family and algorithm (CartPole only in a smoke run).
+
+    Each measurement is a dict with ``"speedup_best"``; the smallest one is the headline.
+    """
+    families = ["cartpole"] if smoke else list(FAMILY_JOBS)
+    start_ray()
+    results = {
+        f"{family}/{algorithm}": measure(
+            f"{family}/{algorithm}", family_algorithm_config(family, algorithm)
+        )
+        for family in families
+        for algorithm in ALGORITHMS
+    }
+    return FamilyResults(results, min(results, key=lambda k: results[k]["speedup_best"]))
