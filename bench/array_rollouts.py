@@ -15,7 +15,6 @@ speed-up (best block of each path, interleaved) over the families and algorithms
 from __future__ import annotations
 
 import os
-import time
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -23,27 +22,21 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
-from ctxtree.training.algorithm import env_steps_of
-
 from common import bench_parser, min_median, write_result
-from family_runs import per_family_algorithm
+from family_runs import per_family_algorithm, train_steps_per_s
 
 PATHS = ("arrays", "episodes")
 
 
 def block_steps_per_s(algo: Algorithm, path: str, steps: int) -> float:
-    """Env steps/s of training iterations (sampling and update) until ``steps`` env steps,
-    on ``path``: the learner class says whether it takes arrays, read per ``sample()``."""
+    """Training env steps/s over ``steps`` env steps on ``path``: the learner class says
+    whether it takes arrays, read per ``sample()``."""
     learner_class = algo.config.learner_class
     learner_class.takes_array_rollouts = path == "arrays"
     try:
         if algo.env_runner._array_rollouts != (path == "arrays"):
             raise RuntimeError(f"the env runner does not follow the learner to {path}")
-        begin = env_steps_of(algo.train())  # the path's first iteration is not timed
-        start, sampled = time.perf_counter(), begin
-        while sampled - begin < steps:
-            sampled = env_steps_of(algo.train())
-        return (sampled - begin) / (time.perf_counter() - start)
+        return train_steps_per_s(algo, steps)
     finally:
         learner_class.takes_array_rollouts = True
 

@@ -1,23 +1,25 @@
 """The benches that time one algorithm per family job: its config, and the family loop.
 
-``acting`` and ``array_rollouts`` each compare two paths of one built algorithm, per family
-(dummy-pendulum, dummy-cartpole, dummy-acrobot: each job's defaults, F1 module) and algorithm
-(PPO, A2C), on reported seed 10 (nothing is tuned on a timing run); their headline is the
+``acting``, ``array_rollouts`` and ``in_process`` each compare two paths of one algorithm,
+per family (dummy-pendulum, dummy-cartpole, dummy-acrobot: each job's defaults, F1 module) and
+algorithm (PPO, A2C), on reported seed 10 (nothing is tuned on a timing run); their headline is the
 family/algorithm with the smallest speed-up.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
-from ctxtree.training.algorithm import build_algorithm_config
+from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 FAMILY_JOBS = {
@@ -34,6 +36,16 @@ def family_algorithm_config(family: str, algorithm: str) -> AlgorithmConfig:
     job = load_job(JOBS / f"{FAMILY_JOBS[family]}.yaml")
     contexts = sample_contexts(job.contexts)
     return build_algorithm_config(job=job, contexts=contexts, algorithm=algorithm, seed=SEED)
+
+
+def train_steps_per_s(algo: Algorithm, steps: int) -> float:
+    """Env steps/s of training iterations (sampling and update) until ``steps`` env steps;
+    a first iteration is not timed."""
+    begin = env_steps_of(algo.train())
+    start, sampled = time.perf_counter(), begin
+    while sampled - begin < steps:
+        sampled = env_steps_of(algo.train())
+    return (sampled - begin) / (time.perf_counter() - start)
 
 
 class FamilyResults(NamedTuple):

@@ -18,7 +18,6 @@ import numpy as np
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 from ray.rllib.algorithms.appo import APPOConfig
-from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.learner.learner_group import LearnerGroup
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -43,6 +42,7 @@ from ctxtree.models.eager_torch import keep_compiler_unloaded
 from ctxtree.models.f0 import F0Module
 from ctxtree.models.f1 import F1Module
 from ctxtree.models.learners import PPOLearner
+from ctxtree.models.ppo import PPOConfig
 from ctxtree.training.env_runner import BulkEnvRunner
 
 ALGORITHM_CONFIGS: dict[str, type[AlgorithmConfig]] = {

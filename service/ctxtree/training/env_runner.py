@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import time
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -90,11 +92,9 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             )
         if force_reset or self._needs_initial_reset or not hasattr(self, "_bulk_obs"):
             self._bulk_reset()
-        # Left in eval mode, RLlib's per-step forward_exploration (eval, forward, restore the
-        # mode) switches nothing (ContextualModule.train skips a switch to the current mode).
-        cast(torch.nn.Module, self.module).eval()
-        chunk, ts = self._bulk_steps(num_timesteps, explore)
-        obs, arrays = self._arrays(chunk, explore)
+        with _eval_mode(cast(torch.nn.Module, self.module)):
+            chunk, ts = self._bulk_steps(num_timesteps, explore)
+            obs, arrays = self._arrays(chunk, explore)
         segments = _segments(arrays)
         as_arrays = self._array_rollouts
         rollout: list[Any] = [self._rollout(obs, arrays, segments, ts)] if as_arrays else []
@@ -279,6 +279,23 @@ class BulkEnvRunner(SingleAgentEnvRunner):
             self._running[seg.env] = _Running(_new_id())
             return True
         return False
+
+
+@contextmanager
+def _eval_mode(module: torch.nn.Module) -> Iterator[None]:
+    """Eval mode for a chunk, then the module's mode before it.
+
+    In eval mode, RLlib's per-step forward_exploration (eval, forward, restore the mode)
+    switches nothing (ContextualModule.train skips a switch to the current mode). The mode
+    comes back because the module may be the learner's (:mod:`ctxtree.models.in_process`),
+    whose training-mode forwards track F1's state moment.
+    """
+    training = module.training
+    module.eval()
+    try:
+        yield
+    finally:
+        module.train(training)
 
 
 def _segments(arrays: dict[str, np.ndarray]) -> list[Segment]:
