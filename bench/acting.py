@@ -28,8 +28,8 @@ from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 import ctxtree.training.env_runner as env_runner
 from ctxtree.training.action_draws import log_probs, sample_actions
 
-from common import bench_parser, min_median, write_result
-from family_runs import per_family_algorithm
+from common import min_median
+from family_runs import TwoPathBench
 
 
 def rllib_sample(dist_cls: Any, inputs: torch.Tensor) -> torch.Tensor:
@@ -58,7 +58,7 @@ def sample_seconds(runner: Any, path: str, steps: int) -> float:
         env_runner.sample_actions, env_runner.log_probs = PATHS["ctxtree"]
 
 
-def measure(config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, Any]:
+def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, Any]:
     """Both paths' sampling steps/s (min and median over interleaved repeats)."""
     algo = config.build_algo()
     try:
@@ -78,33 +78,17 @@ def measure(config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, A
         algo.stop()
 
 
-def main() -> None:
-    parser = bench_parser(__doc__)
-    parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--repeats", type=int, default=9)
-    args = parser.parse_args()
-    steps, repeats = (200, 2) if args.smoke else (args.steps, args.repeats)
-    results, worst = per_family_algorithm(
-        lambda _, config: measure(config, steps=steps, repeats=repeats), smoke=args.smoke
-    )
-    for key, r in results.items():
-        rates = r["steps_per_s"]
-        print(
-            f"{key:14s} {r['num_envs']:2d} envs: ctxtree {rates['ctxtree']['median']:8.0f} "
-            f"rllib {rates['rllib']['median']:8.0f} steps/s (median); best x{r['speedup_best']:.2f}"
-        )
-    write_result(
-        name="acting",
-        metric="bulk env runner's sampling steps/s with ctxtree's action draws over RLlib's "
-        "distribution classes, worst family/algorithm (best repeat of each, interleaved)",
-        value=round(results[worst]["speedup_best"], 3),
-        unit="x",
-        target=None,
-        passed=None,
-        details={"steps_per_sample": steps, "repeats": repeats, "worst": worst, **results},
-        smoke=args.smoke,
-    )
-
+BENCH = TwoPathBench(
+    name="acting",
+    metric="bulk env runner's sampling steps/s with ctxtree's action draws over RLlib's "
+    "distribution classes, worst family/algorithm (best repeat of each, interleaved)",
+    paths=("ctxtree", "rllib"),
+    measure=measure,
+    steps=2000,
+    repeats=9,
+    smoke_repeats=2,
+    steps_detail="steps_per_sample",
+)
 
 if __name__ == "__main__":
-    main()
+    BENCH.main(__doc__)

@@ -22,8 +22,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
-from common import bench_parser, min_median, write_result
-from family_runs import per_family_algorithm, train_steps_per_s
+from common import min_median
+from family_runs import TwoPathBench, train_steps_per_s
 
 PATHS = ("arrays", "episodes")
 
@@ -62,34 +62,15 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
         algo.stop()
 
 
-def main() -> None:
-    parser = bench_parser(__doc__)
-    parser.add_argument("--steps", type=int, default=8000, help="env steps per timed block")
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    steps, repeats = (200, 1) if args.smoke else (args.steps, args.repeats)
-    results, worst = per_family_algorithm(
-        lambda key, config: measure(key, config, steps=steps, repeats=repeats), smoke=args.smoke
-    )
-    for key, r in results.items():
-        rates = r["steps_per_s"]
-        print(
-            f"{key:14s} {r['num_envs']:2d} envs: arrays {rates['arrays']['median']:7.0f} "
-            f"episodes {rates['episodes']['median']:7.0f} steps/s (median); "
-            f"best x{r['speedup_best']:.2f}"
-        )
-    write_result(
-        name="array_rollouts",
-        metric="PPO/A2C training env steps/s with the array rollouts over RLlib's episodes "
-        "and learner connector, worst family/algorithm (best block of each, interleaved)",
-        value=round(results[worst]["speedup_best"], 3),
-        unit="x",
-        target=None,
-        passed=None,
-        details={"steps_per_block": steps, "repeats": repeats, "worst": worst, **results},
-        smoke=args.smoke,
-    )
-
+BENCH = TwoPathBench(
+    name="array_rollouts",
+    metric="PPO/A2C training env steps/s with the array rollouts over RLlib's episodes "
+    "and learner connector, worst family/algorithm (best block of each, interleaved)",
+    paths=PATHS,
+    measure=measure,
+    steps=8000,
+    repeats=5,
+)
 
 if __name__ == "__main__":
-    main()
+    BENCH.main(__doc__)

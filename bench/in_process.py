@@ -1,11 +1,13 @@
-"""Training speed of ctxtree's PPO and A2C (runner acting with the learner's module) against
-RLlib's PPO class (the runner's own copy, weights synced after every update).
+"""Training speed of ctxtree's PPO and A2C (runner acting with the learner's module, metrics
+reduced once per iteration) against RLlib's PPO class (the runner's own copy, weights synced
+and metrics reduced after every update).
 
 Per family and algorithm (each job's defaults, F1 module, seed 10), two algorithms of the same
 config are built in one process, the same but for the algorithm class
-(:mod:`ctxtree.models.in_process`: no weight copies, the result's config dict converted once),
-and train in alternating blocks of ``--steps`` env steps. Both train the same weights, tensor
-for tensor (tests/test_in_process.py), so only the time differs. Headline: the smallest
+(:mod:`ctxtree.models.in_process`: no weight copies, an iteration's updates in one training
+step with one reduction of the metrics, the result's config dict converted once), and train
+in alternating blocks of ``--steps`` env steps. Both train the same weights, tensor for
+tensor (tests/test_in_process.py), so only the time differs. Headline: the smallest
 speed-up (best block of each, interleaved) over the families and algorithms.
 
     python bench/in_process.py [--steps 8000 --repeats 5]
@@ -24,8 +26,8 @@ from ray.rllib.algorithms.ppo import PPO as RLlibPPO
 
 from ctxtree.models.in_process import InProcessAlgorithm, LearnerModuleRunners
 
-from common import bench_parser, min_median, write_result
-from family_runs import per_family_algorithm, train_steps_per_s
+from common import min_median
+from family_runs import TwoPathBench, train_steps_per_s
 
 PATHS = ("shared", "copies")
 
@@ -54,34 +56,15 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
             algo.stop()
 
 
-def main() -> None:
-    parser = bench_parser(__doc__)
-    parser.add_argument("--steps", type=int, default=8000, help="env steps per timed block")
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    steps, repeats = (200, 1) if args.smoke else (args.steps, args.repeats)
-    results, worst = per_family_algorithm(
-        lambda key, config: measure(key, config, steps=steps, repeats=repeats), smoke=args.smoke
-    )
-    for key, r in results.items():
-        rates = r["steps_per_s"]
-        print(
-            f"{key:14s} {r['num_envs']:2d} envs: shared {rates['shared']['median']:7.0f} "
-            f"copies {rates['copies']['median']:7.0f} steps/s (median); "
-            f"best x{r['speedup_best']:.2f}"
-        )
-    write_result(
-        name="in_process",
-        metric="PPO/A2C training env steps/s with the runner acting with the learner's module "
-        "over RLlib's weight copies, worst family/algorithm (best block of each, interleaved)",
-        value=round(results[worst]["speedup_best"], 3),
-        unit="x",
-        target=None,
-        passed=None,
-        details={"steps_per_block": steps, "repeats": repeats, "worst": worst, **results},
-        smoke=args.smoke,
-    )
-
+BENCH = TwoPathBench(
+    name="in_process",
+    metric="PPO/A2C training env steps/s with the runner acting with the learner's module "
+    "over RLlib's weight copies, worst family/algorithm (best block of each, interleaved)",
+    paths=PATHS,
+    measure=measure,
+    steps=8000,
+    repeats=5,
+)
 
 if __name__ == "__main__":
-    main()
+    BENCH.main(__doc__)

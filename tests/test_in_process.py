@@ -11,7 +11,7 @@ from ray.rllib.env.env_runner_group import EnvRunnerGroup
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.job import load_job
 from ctxtree.models.in_process import LearnerModuleRunners, shares_learner_module
-from ctxtree.training.algorithm import build_algorithm_config, train_policy
+from ctxtree.training.algorithm import build_algorithm_config, train_policy, trained_steps_of
 
 from conftest import JOBS
 
@@ -30,9 +30,10 @@ def _learner_module(algo):
 
 @pytest.mark.parametrize("algorithm", ["ppo", "a2c"])
 def test_sharing_the_module_trains_as_copying_the_weights_does(ray_local, algorithm):
-    """The weight copies were exact, so the actions, updates and F1's state moment are the
-    same, tensor for tensor; only the copies are gone."""
-    states, returns = [], []
+    """The weight copies were exact and the deferred metrics are read by no update, so the
+    actions, updates and F1's state moment are the same, tensor for tensor, and so are the
+    iterations' env steps and trained steps; only the copies and reductions are gone."""
+    states, histories, trained = [], [], []
     for shared in (True, False):
         config = _config(algorithm)
         if not shared:  # RLlib's own PPO class: the runner keeps its copy, synced per update
@@ -43,7 +44,8 @@ def test_sharing_the_module_trains_as_copying_the_weights_does(ray_local, algori
             runners = algo.env_runner_group
             assert isinstance(runners, LearnerModuleRunners) == shared
             assert (algo.env_runner.module is _learner_module(algo)) == shared
-            returns.append(train_policy(algo, env_steps=3000).return_mean)
+            histories.append(train_policy(algo, env_steps=3000).history)
+            trained.append(trained_steps_of(algo.metrics.reduce()))
             module = _learner_module(algo)
             assert module.training, "sampling leaves the learner's module in training mode"
             states.append({k: v.clone() for k, v in module.state_dict().items()})
@@ -54,7 +56,16 @@ def test_sharing_the_module_trains_as_copying_the_weights_does(ray_local, algori
     assert any(float(ours[k].abs().sum()) > 0 for k in ours if k.startswith("state_moment"))
     for key in ours:
         assert torch.equal(ours[key], theirs[key]), key
-    assert returns[0] == returns[1]
+    steps = [[row["env_steps"] for row in history] for history in histories]
+    assert steps[0] == steps[1]
+    # 1000-step iterations: four 256-step A2C updates, or one 2000-step PPO update
+    assert len(steps[0]) == {"a2c": 3, "ppo": 2}[algorithm]
+    returns = [[row["return_mean"] for row in history] for history in histories]
+    if algorithm == "ppo":  # one update per iteration: the same reduction of the same episodes
+        assert returns[0] == returns[1]
+    else:  # the mean over the iteration's episodes, not over the four updates' means
+        assert all(1.0 <= r <= 200.0 for r in returns[0]), returns
+    assert trained[0] == trained[1] > 0
 
 
 def test_only_a_local_runner_with_a_local_learner_shares():
