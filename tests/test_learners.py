@@ -10,8 +10,10 @@ import torch
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.learner import Learner
 from ray.rllib.evaluation.postprocessing import Postprocessing
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils.metrics import ALL_MODULES
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
 
@@ -163,3 +165,48 @@ def test_a_ppo_iteration_reports_the_last_minibatchs_loss_statistics(ray_local):
     for key in ("policy_loss", "vf_loss", "entropy", "vf_explained_var", "total_loss"):
         assert np.isfinite(stats[key]), key
     assert stats["entropy"] > 0
+
+
+class _PerMinibatchStepsLearner(PPOLearner):
+    """ctxtree's learner logging the steps trained per minibatch, as RLlib's does."""
+
+    _log_steps_trained_metrics = Learner._log_steps_trained_metrics
+
+
+STEP_KEYS = {
+    DEFAULT_MODULE_ID: [
+        "num_module_steps_trained",
+        "num_module_steps_trained_lifetime",
+        "module_train_batch_size_mean",
+        "weights_seq_no",
+    ],
+    ALL_MODULES: [
+        "num_module_steps_trained",
+        "num_module_steps_trained_lifetime",
+        "num_env_steps_trained",
+        "num_env_steps_trained_lifetime",
+    ],
+}
+
+
+def test_steps_trained_logged_once_per_update_sum_as_per_minibatch(ray_local):
+    """One log per update gives the same sums and mean minibatch size as one per minibatch."""
+    job = load_job(JOBS / "dummy-cartpole.yaml")
+    contexts = sample_contexts(job.contexts)
+    reported = []
+    for learner_class in (PPOLearner, _PerMinibatchStepsLearner):
+        config = build_algorithm_config(job=job, contexts=contexts, algorithm="ppo", seed=3)
+        config.training(learner_class=learner_class)
+        algo = config.build_algo()
+        try:
+            results = [algo.train()["learners"] for _ in range(2)]
+        finally:
+            algo.stop()
+        reported.append(
+            [{(g, k): r[g][k] for g, keys in STEP_KEYS.items() for k in keys} for r in results]
+        )
+    ours, rllibs = reported
+    assert ours == rllibs
+    assert ours[0][(DEFAULT_MODULE_ID, "module_train_batch_size_mean")] == config.minibatch_size
+    first, second = (r[(ALL_MODULES, "num_module_steps_trained_lifetime")] for r in ours)
+    assert second == 2 * first > 0

@@ -14,7 +14,9 @@ The rest, and what replaces it here (the arithmetic is unchanged):
 - slicing the ``SampleBatch`` per minibatch: here :class:`IndexedMinibatches`;
 - the loss statistics (kept with a window of one, i.e. only the last minibatch's survive the
   reduction) and the off-policyness statistic were computed for every minibatch: here only
-  for the last one.
+  for the last one;
+- the steps trained were logged per minibatch (eight metrics each, 4.5% of PPO-Pendulum):
+  here once per update, the same sums and the same mean minibatch size (all are equal).
 """
 
 from __future__ import annotations
@@ -43,7 +45,12 @@ from ray.rllib.utils.metrics import (
     ALL_MODULES,
     LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_IN,
     LEARNER_CONNECTOR_SUM_EPISODES_LENGTH_OUT,
+    NUM_ENV_STEPS_TRAINED,
+    NUM_ENV_STEPS_TRAINED_LIFETIME,
+    NUM_MODULE_STEPS_TRAINED,
+    NUM_MODULE_STEPS_TRAINED_LIFETIME,
 )
+from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.torch_utils import clip_gradients as rllib_clip_gradients
 from ray.rllib.utils.torch_utils import explained_variance
@@ -128,6 +135,20 @@ class LeanUpdateMixin:
         """Whether this minibatch's window-of-one statistics survive (the last one's do)."""
         return self._minibatches is None or self._minibatches.on_last
 
+    @override(Learner)
+    def _log_steps_trained_metrics(self, batch: MultiAgentBatch) -> None:
+        """With the last minibatch, RLlib's steps-trained metrics of it, and the earlier
+        minibatches' rows added to the sums."""
+        minibatches = self._minibatches
+        if minibatches is None or minibatches.on_last:
+            cast(Any, super())._log_steps_trained_metrics(batch)
+        if minibatches is not None and minibatches.on_last and minibatches.earlier_rows:
+            _log_rows_trained(
+                cast(Learner, self).metrics,
+                modules=list(batch.policy_batches),
+                rows=minibatches.earlier_rows,
+            )
+
     @override(TorchLearner)
     def _compute_off_policyness(self, batch: dict[str, Any]) -> None:
         if self.records_minibatch_metrics():
@@ -144,6 +165,22 @@ class LeanUpdateMixin:
         if zero_non_finite(gradients.values()):
             logger.warning("Gradients contain nan/inf values: set to zero (RLlib's default).")
         return cast(dict[Any, Any], gradients)
+
+
+def _log_rows_trained(metrics: MetricsLogger, *, modules: list[str], rows: int) -> None:
+    """``rows`` more steps trained by each of ``modules``, in the sums RLlib's learner logs."""
+    every = [(NUM_MODULE_STEPS_TRAINED, "sum"), (NUM_MODULE_STEPS_TRAINED_LIFETIME, "lifetime_sum")]
+    for module in modules:
+        for name, reduce in every:
+            # as RLlib's: all but the per-module sum with throughput
+            throughput = reduce != "sum"
+            metrics.log_value((module, name), rows, reduce=reduce, with_throughput=throughput)
+            metrics.log_value((ALL_MODULES, name), rows, reduce=reduce, with_throughput=True)
+    for name, reduce in [
+        (NUM_ENV_STEPS_TRAINED, "sum"),
+        (NUM_ENV_STEPS_TRAINED_LIFETIME, "lifetime_sum"),
+    ]:
+        metrics.log_value((ALL_MODULES, name), rows, reduce=reduce, with_throughput=True)
 
 
 class ArrayBatchMixin:

@@ -4,8 +4,9 @@ RLlib's ``MiniBatchCyclicIterator`` slices a ``SampleBatch`` per minibatch (and 
 by copying every column when a pass wraps), about 0.3 ms of Python per minibatch on a small
 network, as much as the optimizer step. Here the whole update's row order is drawn up front
 (one permutation per pass over the batch, passes laid end to end, minibatches taken in turn
-across pass boundaries as RLlib's cyclic iterator does) and each minibatch is one index
-per column. The number of minibatches is RLlib's (``num_total_minibatches``).
+across pass boundaries as RLlib's cyclic iterator does), every column is gathered in that
+order once per update, and each minibatch is a slice of it (a view per column). The number
+of minibatches is RLlib's (``num_total_minibatches``).
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ class IndexedMinibatches:
         self._shuffle = shuffle
         self.on_last = False
 
+    @property
+    def earlier_rows(self) -> int:
+        """Rows of all minibatches but the last (they are all ``minibatch_size`` rows)."""
+        return (self._total - 1) * self._minibatch_size
+
     @classmethod
     def replacing(cls, cyclic: MiniBatchCyclicIterator) -> IndexedMinibatches | None:
         """The same minibatches as RLlib's ``cyclic`` would give, or None where it must stay.
@@ -65,15 +71,15 @@ class IndexedMinibatches:
         return torch.cat([torch.randperm(rows) for _ in range(passes)])
 
     def __iter__(self) -> Iterator[MultiAgentBatch]:
-        orders = {mid: self._row_order(len(b)) for mid, b in self._batch.policy_batches.items()}
-        columns = {mid: dict(b) for mid, b in self._batch.policy_batches.items()}
         size = self._minibatch_size
+        columns = {
+            mid: _take(dict(b), self._row_order(len(b))[: self._total * size])
+            for mid, b in self._batch.policy_batches.items()
+        }
         for i in range(self._total):
             self.on_last = i == self._total - 1
-            minibatch = {
-                mid: SampleBatch(_take(columns[mid], orders[mid][i * size : (i + 1) * size]))
-                for mid in columns
-            }
+            rows = slice(i * size, (i + 1) * size)
+            minibatch = {mid: SampleBatch(_rows(c, rows)) for mid, c in columns.items()}
             yield MultiAgentBatch(minibatch, env_steps=size)
         self.on_last = False
 
@@ -86,3 +92,16 @@ def _take(columns: dict[str, Any], rows: torch.Tensor) -> dict[str, Any]:
         return column[rows] if isinstance(column, torch.Tensor) else column[numpy_rows]
 
     return {key: tree.map_structure(take, column) for key, column in columns.items()}
+
+
+def _rows(columns: dict[str, Any], rows: slice) -> dict[str, Any]:
+    """Every (possibly nested) column's ``rows``: views, no copies (dm-tree only for nested
+    columns: per flat column it cost more than the slice)."""
+
+    def cut(column: Any) -> Any:
+        return column[rows]
+
+    return {
+        key: cut(column) if hasattr(column, "shape") else tree.map_structure(cut, column)
+        for key, column in columns.items()
+    }
