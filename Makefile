@@ -49,6 +49,7 @@ bench: setup
 	$(PY) bench/acting.py
 	$(PY) bench/array_rollouts.py
 	$(PY) bench/in_process.py
+	$(PY) bench/fused_adam.py
 	$(PY) bench/train_throughput.py --iterations 4 --repeats 5
 	$(PY) bench/fanout.py
 	$(PY) bench/tree_scale.py
