@@ -1,13 +1,14 @@
-"""Training speed of PPO and A2C with torch's fused Adam against its multi-tensor (foreach) one.
+"""PPO and A2C training speed with torch's fused Adam against the foreach Adam ctxtree builds.
 
 Per family and algorithm (each job's defaults, F1 module, seed 10), one algorithm trains
 ``--steps`` env steps per block, alternating the learner's Adam between two implementations
-of the same update in the same process: ``fused=True`` (what ctxtree's learners build,
-:mod:`ctxtree.models.learners`) and ``foreach=True`` (what they built before). Adam reads
-both flags from its parameter group on every step and keeps the same state either way, so a
-block switches only the kernels; the two round differently in the last bit, so the blocks
-train slightly different weights, not a different update. Headline: the smallest speed-up
-(best block of each, interleaved) over the families and algorithms.
+of the same update in the same process: ``foreach=True`` (what ctxtree's learners build,
+:mod:`ctxtree.models.learners`) and ``fused=True`` (one fused kernel per tensor, also on
+CPU: the alternative, not built). Adam reads both flags from its parameter group on every
+step and keeps the same state either way, so a block switches only the kernels; the two
+round differently in the last bit, so the blocks train slightly different weights, not a
+different update. Headline: the smallest speed-up of fused over foreach (best block of
+each, interleaved) over the families and algorithms.
 
     python bench/fused_adam.py [--steps 8000 --repeats 5]
     python bench/fused_adam.py --smoke
@@ -51,7 +52,7 @@ def block_steps_per_s(algo: Algorithm, path: str, steps: int) -> float:
         return train_steps_per_s(algo, steps)
     finally:
         for group in groups:
-            group["fused"], group["foreach"] = True, None
+            group["fused"], group["foreach"] = None, True
 
 
 def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> dict[str, Any]:
@@ -60,8 +61,8 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
         raise ValueError(f"{key}: the bench needs the local learner")
     algo = config.build_algo()
     try:
-        if not all(group["fused"] for group in adam_groups(algo)):
-            raise ValueError(f"{key}: the learner's Adam is not the fused one")
+        if not all(group["foreach"] for group in adam_groups(algo)):
+            raise ValueError(f"{key}: the learner's Adam is not the foreach one")
         rates: dict[str, list[float]] = {path: [] for path in PATHS}
         for _ in range(repeats):
             for path in PATHS:

@@ -124,8 +124,8 @@ def test_eager_adam_steps_like_torchs_adam():
     a = torch.nn.Linear(4, 3)
     b = torch.nn.Linear(4, 3)
     b.load_state_dict(a.state_dict())
-    opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, fused=True)
-    opt_b = EagerAdam(b.parameters(), lr=1e-2, fused=True)
+    opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, foreach=True)
+    opt_b = EagerAdam(b.parameters(), lr=1e-2, foreach=True)
     for step in range(5):
         x = torch.randn(8, 4, generator=torch.Generator().manual_seed(step))
         for model, opt in ((a, opt_a), (b, opt_b)):

@@ -2,13 +2,10 @@
 
 Measured on dummy-cartpole (F1, 128-row minibatches), RLlib's ``TorchLearner`` spent about
 4 ms per minibatch, of which forward, backward and the optimizer step were less than half.
-The rest, and what replaces it here (the same arithmetic, but for Adam's last-bit rounding):
+The rest, and what replaces it here (the arithmetic is unchanged):
 
 - a plain ``torch.optim.Adam`` updates each parameter tensor in its own kernel calls: here
-  ``fused=True``, one call that updates each tensor in one fused kernel, also on CPU (0.1 ms
-  a step on the F1 module's 13 tensors against 0.4-0.6 ms for ``foreach=True``'s
-  multi-tensor calls); it rounds differently in the last bit, so its runs are not the
-  unfused step's bit for bit;
+  ``foreach=True`` (a few multi-tensor calls);
 - per-tensor clipping (``grad_clip_by="norm"``) took one norm and one comparison per tensor:
   here one ``_foreach_norm`` and one ``_foreach_mul_``;
 - ``apply_gradients`` checked every gradient tensor for nan/inf twice, one host sync each:
@@ -65,8 +62,8 @@ from ctxtree.models.minibatches import IndexedMinibatches
 logger = logging.getLogger(__name__)
 
 
-class FusedAdamMixin:
-    """``configure_optimizers_for_module`` with torch's fused Adam (module docstring)."""
+class ForeachAdamMixin:
+    """``configure_optimizers_for_module`` with a multi-tensor (foreach) Adam."""
 
     @override(TorchLearner)
     def configure_optimizers_for_module(
@@ -76,7 +73,7 @@ class FusedAdamMixin:
         params = learner.get_parameters(learner.module[module_id])
         learner.register_optimizer(
             module_id=module_id,
-            optimizer=EagerAdam(params, fused=True),
+            optimizer=EagerAdam(params, foreach=True),
             params=params,
             lr_or_lr_schedule=config.lr if config is not None else learner.config.lr,
         )
@@ -216,7 +213,7 @@ class ArrayBatchMixin:
         return MultiAgentBatch({module_id: SampleBatch(columns)}, env_steps=rows)
 
 
-class PPOLearner(FusedAdamMixin, LeanUpdateMixin, ArrayBatchMixin, PPOTorchLearner):
+class PPOLearner(ForeachAdamMixin, LeanUpdateMixin, ArrayBatchMixin, PPOTorchLearner):
     """RLlib's PPO learner: the same update, less overhead (module docstring)."""
 
     @override(PPOTorchLearner)
