@@ -43,8 +43,11 @@ def _ctxtree(*args: str) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def experiment(tmp_path_factory):
+    """The toy comparison, every trial also logged to MLflow (a file store beside the run)."""
     run_dir = tmp_path_factory.mktemp("exp") / "run"
-    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir))
+    tracking = ("tracking.logger=mlflow", f"tracking.uri={(run_dir.parent / 'mlruns').as_uri()}")
+    sets = [a for s in tracking for a in ("--set", s)]
+    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *sets)
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = _ctxtree("report", str(run_dir))
     assert report.returncode == 0, report.stderr[-3000:]
@@ -62,6 +65,24 @@ def test_embedded_clustering_finds_the_true_groups_and_direct_clustering_does_no
     assert res.loc["direct", "ari"] <= 0.1
     assert res.loc["oracle", "ari"] == pytest.approx(1.0)
     assert "pi_algo1" in stdout and "pi_direct-cluster" in stdout  # the headline table
+
+
+def test_the_trackers_runs_are_grouped_by_what_they_train(experiment):
+    """The baselines train as side trials of the tree's experiment: each MLflow run is
+    tagged with its own group, the tree's nodes "<cell>/algo1", the baselines' theirs."""
+    import mlflow
+
+    run_dir, _ = experiment
+    client = mlflow.MlflowClient(tracking_uri=(run_dir.parent / "mlruns").as_uri())
+    experiment_id = client.get_experiment_by_name("toy-comparison").experiment_id
+    runs = client.search_runs([experiment_id])
+    groups = {r.data.params["node_id"]: r.data.tags["ctxtree.group"] for r in runs}
+    cell = run_dir / "cells" / CELL
+    tree_ids = set(TreeStore(str(cell / "algo1")).read_nodes().nodes)
+    baseline_ids = set(TreeStore(str(cell / "baselines")).read_nodes().nodes)
+    assert tree_ids & set(groups) and baseline_ids <= set(groups) <= tree_ids | baseline_ids
+    assert {groups[i] for i in tree_ids & set(groups)} == {f"{CELL}/algo1"}
+    assert {groups[i] for i in baseline_ids} == {f"{CELL}/baselines"}
 
 
 def test_every_method_plays_the_same_paired_episodes(experiment):

@@ -86,6 +86,10 @@ class BaselineTrials:
         return BaselinePlans(self.job, self.store.run.location, self.tree_dir)
 
     @property
+    def run_dir(self) -> str:
+        return self.store.uri
+
+    @property
     def storage_error(self) -> Exception | None:
         return self._storage_error
 

@@ -67,6 +67,11 @@ class SideWork(Protocol):
         ...
 
     @property
+    def run_dir(self) -> str:
+        """Where the side work stores its trials' outcomes (its run directory)."""
+        ...
+
+    @property
     def storage_error(self) -> Exception | None:
         """Set when recording a trial hit a full or unreachable storage: nothing more is
         offered, the run stops resumable."""

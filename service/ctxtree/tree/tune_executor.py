@@ -35,6 +35,7 @@ from ctxtree.tree.live_view import LiveView
 from ctxtree.tree.progress import log
 from ctxtree.tree.side_work import TrialSource, routed_plans, trial_source
 from ctxtree.tree.store import TreeStore
+from ctxtree.tree.tracking import trial_groups
 from ctxtree.tree.trial import StoredPlans, trial_trainable
 from ctxtree.tree.tune_logs import storage_noise_muted
 from ctxtree.tree.tuners import KEEP_CHECKPOINTS, trial_callbacks
@@ -123,6 +124,11 @@ class TuneExecutor:
         callbacks = trial_callbacks(
             self.job,
             self.store,
+            groups=trial_groups(
+                self.store.uri,
+                side_uri=None if side is None else side.run_dir,
+                side_ids=frozenset() if side is None else side.trial_ids,
+            ),
             extra=(GrowthCallback(source), *([view] if view else [])),
             progress_lines=view is None,
         )

@@ -20,7 +20,7 @@ from ctxtree.storage_errors import storage_fault
 from ctxtree.tree.node import NodeRecord, NodeStatus
 from ctxtree.tree.progress import TrialProgress, log
 from ctxtree.tree.store import TreeState, TreeStore
-from ctxtree.tree.tracking import tracker_callbacks
+from ctxtree.tree.tracking import TrialGroups, tracker_callbacks, trial_groups
 from ctxtree.tree.trial import FixedPlans, TrialPlan, read_curve, trial_trainable
 from ctxtree.tree.tune_logs import storage_noise_muted
 
@@ -36,14 +36,16 @@ def trial_callbacks(
     job: JobConfig,
     store: TreeStore,
     *,
+    groups: TrialGroups | None = None,
     extra: tuple[Callback, ...] = (),
     progress_lines: bool = True,
 ) -> list[Callback]:
     """The callbacks of every experiment of a run: progress lines (unless a live view shows
-    progress), the job's tracker (its group "<cell>/algo1", "<cell>/baselines" or the run),
-    then ``extra``."""
+    progress), the job's tracker (each trial under its group in ``groups``, by default the
+    run's: "<cell>/algo1", "<cell>/baselines" or the run), then ``extra``."""
     lines = [TrialProgress()] if progress_lines else []
-    return [*lines, *tracker_callbacks(job, group=_group(store)), *extra]
+    tracked = groups or trial_groups(store.uri)
+    return [*lines, *tracker_callbacks(job, groups=tracked), *extra]
 
 
 def run_config(
@@ -59,11 +61,6 @@ def run_config(
         failure_config=tune.FailureConfig(max_failures=job.tree.max_failures),
         checkpoint_config=tune.CheckpointConfig(num_to_keep=KEEP_CHECKPOINTS),
     )
-
-
-def _group(store: TreeStore) -> str:
-    """The last two parts of a tree's run directory (``ppo-seed0/algo1``, ``runs/toy``)."""
-    return "/".join(store.uri.rstrip("/").split("/")[-2:])
 
 
 def restorable(experiment: str) -> bool:
