@@ -41,13 +41,19 @@ def _ctxtree(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+def _tracked(run_dir: Path) -> list[str]:
+    """The toy comparison's job and its MLflow file store beside ``run_dir`` (part of the
+    job, hence of its config hash: a rerun on the run directory passes them too)."""
+    uri = (run_dir.parent / "mlruns").as_uri()
+    tracking = ("tracking.logger=mlflow", f"tracking.uri={uri}")
+    return [str(JOBS / "toy-comparison.yaml"), *(a for s in tracking for a in ("--set", s))]
+
+
 @pytest.fixture(scope="module")
 def experiment(tmp_path_factory):
     """The toy comparison, every trial also logged to MLflow (a file store beside the run)."""
     run_dir = tmp_path_factory.mktemp("exp") / "run"
-    tracking = ("tracking.logger=mlflow", f"tracking.uri={(run_dir.parent / 'mlruns').as_uri()}")
-    sets = [a for s in tracking for a in ("--set", s)]
-    proc = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir), *sets)
+    proc = _ctxtree("run", *_tracked(run_dir), "--run-dir", str(run_dir))
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = _ctxtree("report", str(run_dir))
     assert report.returncode == 0, report.stderr[-3000:]
@@ -278,16 +284,11 @@ def test_the_report_renders_in_a_real_browser(experiment):
 def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, tmp_path):
     run_dir, _ = experiment
     before = (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns
-    again = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(run_dir))
+    again = _ctxtree("run", *_tracked(run_dir), "--run-dir", str(run_dir))
     assert again.returncode == 0, again.stderr[-2000:]
     assert "done before, skipped" in again.stderr
     changed = _ctxtree(
-        "run",
-        str(JOBS / "toy-comparison.yaml"),
-        "--run-dir",
-        str(run_dir),
-        "--set",
-        "experiment.episodes=50",
+        "run", *_tracked(run_dir), "--run-dir", str(run_dir), "--set", "experiment.episodes=50"
     )
     assert changed.returncode == 2 and "config hash" in changed.stderr
     assert (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns == before
@@ -311,7 +312,7 @@ def test_saved_tables_resume_the_run_and_its_report_on_a_fresh_checkout(experime
     assert (saved / "walls").read_text().splitlines()[-1].startswith("killed")
     restored = _run_tables("restore", str(saved), str(fresh), "--walls", str(tmp_path / "w"))
     assert restored.returncode == 0 and (tmp_path / "w").read_text().startswith("start 100")
-    again = _ctxtree("run", str(JOBS / "toy-comparison.yaml"), "--run-dir", str(fresh))
+    again = _ctxtree("run", *_tracked(run_dir), "--run-dir", str(fresh))
     assert again.returncode == 0 and "done before, skipped" in again.stderr, again.stderr[-2000:]
     assert _ctxtree("report", str(fresh), "--out", str(tmp_path / "report")).returncode == 0
     expected = pd.read_csv(run_dir / "report" / "results_train.csv")
