@@ -28,8 +28,7 @@ from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 import ctxtree.training.env_runner as env_runner
 from ctxtree.training.action_draws import log_probs, sample_actions
 
-from common import min_median
-from family_runs import TwoPathBench
+from family_runs import TwoPathBench, interleaved_rates
 
 
 def rllib_sample(dist_cls: Any, inputs: torch.Tensor) -> torch.Tensor:
@@ -64,15 +63,13 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
     try:
         runner = algo.env_runner
         runner.sample(num_timesteps=steps, explore=True)  # warm-up
-        seconds: dict[str, list[float]] = {path: [] for path in PATHS}
-        for _ in range(repeats):
-            for path in PATHS:
-                seconds[path].append(sample_seconds(runner, path, steps))
-        rates = {path: [steps / s for s in seconds[path]] for path in PATHS}
         return {
             "num_envs": runner.num_envs,
-            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
-            "speedup_best": max(rates["ctxtree"]) / max(rates["rllib"]),
+            **interleaved_rates(
+                lambda path: steps / sample_seconds(runner, path, steps),
+                ("ctxtree", "rllib"),
+                repeats=repeats,
+            ),
         }
     finally:
         algo.stop()

@@ -22,8 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
-from common import min_median
-from family_runs import TwoPathBench, train_steps_per_s
+from family_runs import TwoPathBench, interleaved_rates, train_steps_per_s
 
 PATHS = ("arrays", "episodes")
 
@@ -49,14 +48,11 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
         raise ValueError(f"{key}: {config.learner_class} takes no arrays")
     algo = config.build_algo()
     try:
-        rates: dict[str, list[float]] = {path: [] for path in PATHS}
-        for _ in range(repeats):
-            for path in PATHS:
-                rates[path].append(block_steps_per_s(algo, path, steps))
         return {
             "num_envs": algo.env_runner.num_envs,
-            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
-            "speedup_best": max(rates["arrays"]) / max(rates["episodes"]),
+            **interleaved_rates(
+                lambda path: block_steps_per_s(algo, path, steps), PATHS, repeats=repeats
+            ),
         }
     finally:
         algo.stop()

@@ -1,9 +1,10 @@
 """The benches that time one algorithm per family job: its config, and the family loop.
 
-``acting``, ``array_rollouts`` and ``in_process`` each compare two paths of one algorithm,
-per family (dummy-pendulum, dummy-cartpole, dummy-acrobot: each job's defaults, F1 module) and
-algorithm (PPO, A2C), on reported seed 10 (nothing is tuned on a timing run); their headline is the
-family/algorithm with the smallest speed-up; :class:`TwoPathBench` is their shared ``main``.
+``acting``, ``array_rollouts``, ``in_process`` and ``fused_adam`` each compare two paths of one
+algorithm, per family (dummy-pendulum, dummy-cartpole, dummy-acrobot: each job's defaults, F1
+module) and algorithm (PPO, A2C), on reported seed 10 (nothing is tuned on a timing run), in
+interleaved blocks (:func:`interleaved_rates`); their headline is the family/algorithm with the
+smallest speed-up; :class:`TwoPathBench` is their shared ``main``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ctxtree.job import load_job
 from ctxtree.ray_session import start_ray
 from ctxtree.training.algorithm import build_algorithm_config, env_steps_of
 
-from common import bench_parser, write_result
+from common import bench_parser, min_median, write_result
 
 JOBS = Path(__file__).resolve().parents[1] / "jobs"
 FAMILY_JOBS = {
@@ -49,6 +50,23 @@ def train_steps_per_s(algo: Algorithm, steps: int) -> float:
     while sampled - begin < steps:
         sampled = env_steps_of(algo.train())
     return (sampled - begin) / (time.perf_counter() - start)
+
+
+def interleaved_rates(
+    block: Callable[[str], float], paths: tuple[str, str], *, repeats: int
+) -> dict[str, Any]:
+    """``block(path)``'s steps/s for each path in turn, ``repeats`` rounds (so the machine's
+    drift meets both paths alike): min and median per path, and ``speedup_best``, the first
+    path's best block over the second's."""
+    rates: dict[str, list[float]] = {path: [] for path in paths}
+    for _ in range(repeats):
+        for path in paths:
+            rates[path].append(block(path))
+    first, second = paths
+    return {
+        "steps_per_s": {path: min_median(r) for path, r in rates.items()},
+        "speedup_best": max(rates[first]) / max(rates[second]),
+    }
 
 
 class FamilyResults(NamedTuple):

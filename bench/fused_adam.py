@@ -27,8 +27,7 @@ from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 
 from ctxtree.training.algorithm import learner_group_of
 
-from common import min_median
-from family_runs import TwoPathBench, train_steps_per_s
+from family_runs import TwoPathBench, interleaved_rates, train_steps_per_s
 
 PATHS = ("fused", "foreach")
 
@@ -63,14 +62,11 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
     try:
         if not all(group["foreach"] for group in adam_groups(algo)):
             raise ValueError(f"{key}: the learner's Adam is not the foreach one")
-        rates: dict[str, list[float]] = {path: [] for path in PATHS}
-        for _ in range(repeats):
-            for path in PATHS:
-                rates[path].append(block_steps_per_s(algo, path, steps))
         return {
             "num_envs": algo.env_runner.num_envs,
-            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
-            "speedup_best": max(rates["fused"]) / max(rates["foreach"]),
+            **interleaved_rates(
+                lambda path: block_steps_per_s(algo, path, steps), PATHS, repeats=repeats
+            ),
         }
     finally:
         algo.stop()

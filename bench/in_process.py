@@ -26,8 +26,7 @@ from ray.rllib.algorithms.ppo import PPO as RLlibPPO
 
 from ctxtree.models.in_process import InProcessAlgorithm, LearnerModuleRunners
 
-from common import min_median
-from family_runs import TwoPathBench, train_steps_per_s
+from family_runs import TwoPathBench, interleaved_rates, train_steps_per_s
 
 PATHS = ("shared", "copies")
 
@@ -42,14 +41,11 @@ def measure(key: str, config: AlgorithmConfig, *, steps: int, repeats: int) -> d
     try:
         if not isinstance(algos["shared"].env_runner_group, LearnerModuleRunners):
             raise RuntimeError(f"{key}: the runner does not share the learner's module")
-        rates: dict[str, list[float]] = {path: [] for path in PATHS}
-        for _ in range(repeats):
-            for path in PATHS:
-                rates[path].append(train_steps_per_s(algos[path], steps))
         return {
             "num_envs": algos["shared"].env_runner.num_envs,
-            "steps_per_s": {path: min_median(r) for path, r in rates.items()},
-            "speedup_best": max(rates["shared"]) / max(rates["copies"]),
+            **interleaved_rates(
+                lambda path: train_steps_per_s(algos[path], steps), PATHS, repeats=repeats
+            ),
         }
     finally:
         for algo in algos.values():

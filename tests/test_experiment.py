@@ -42,8 +42,7 @@ def _ctxtree(*args: str) -> subprocess.CompletedProcess:
 
 
 def _tracked(run_dir: Path) -> list[str]:
-    """The toy comparison's job and its MLflow file store beside ``run_dir`` (part of the
-    job, hence of its config hash: a rerun on the run directory passes them too)."""
+    """The toy comparison's job and its MLflow file store beside ``run_dir``."""
     uri = (run_dir.parent / "mlruns").as_uri()
     tracking = ("tracking.logger=mlflow", f"tracking.uri={uri}")
     return [str(JOBS / "toy-comparison.yaml"), *(a for s in tracking for a in ("--set", s))]
@@ -284,7 +283,8 @@ def test_the_report_renders_in_a_real_browser(experiment):
 def test_rerun_skips_the_finished_cell_and_a_changed_job_is_refused(experiment, tmp_path):
     run_dir, _ = experiment
     before = (run_dir / "cells" / CELL / "episodes.parquet").stat().st_mtime_ns
-    again = _ctxtree("run", *_tracked(run_dir), "--run-dir", str(run_dir))
+    untracked = str(JOBS / "toy-comparison.yaml")  # where it logs is not what it trains
+    again = _ctxtree("run", untracked, "--run-dir", str(run_dir))
     assert again.returncode == 0, again.stderr[-2000:]
     assert "done before, skipped" in again.stderr
     changed = _ctxtree(

@@ -11,6 +11,7 @@ import time
 import pytest
 
 from ctxtree.tree.live_view import NodeProgress, bar_line, render
+from ctxtree.tree.progress import TrialProgress
 
 from conftest import toy_job_file
 
@@ -34,6 +35,19 @@ def test_a_bar_shows_the_share_of_the_budget_the_return_and_the_eta():
     assert "50,000 / 100,000" in line and "-812.30" in line
     assert "ETA 0:50" in line  # 40k steps in 40 s: 50k to go at 1k/s
     assert _progress().eta_s() == 50.0
+
+
+def test_an_iteration_that_ended_no_episode_shows_a_dash_not_nan(capsys):
+    """Iterations that finish no episode report a NaN return: both views show ``-``."""
+    assert "return         -  ETA" in bar_line(_progress(return_mean=float("nan")))
+    lines = TrialProgress()
+    for ret in (float("nan"), -812.304):
+        lines.on_trial_result(
+            0, [], None, {"node_id": "0.1", "env_steps": 2000, "return_mean": ret}
+        )
+    err = capsys.readouterr().err
+    assert "node 0.1: 2000 env steps, return -\n" in err and "return -812.30\n" in err
+    assert "nan" not in err
 
 
 def test_the_eta_waits_for_a_rate_and_the_view_lists_the_other_phases():

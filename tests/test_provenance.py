@@ -11,7 +11,7 @@ from ctxtree.config.base import ConfigError
 from ctxtree.envs.contexts import sample_contexts
 from ctxtree.families import FAMILIES
 from ctxtree.job import load_job
-from ctxtree.provenance import first_difference, settings_hash
+from ctxtree.provenance import TRACKING_HASHED, first_difference, settings_hash
 from ctxtree.run_dir import JOB_FILE, PROVENANCE_FILE, RunDir
 from ctxtree.tree.node import NodeRecord
 from ctxtree.tree.store import TreeState, TreeStore
@@ -64,6 +64,38 @@ def test_a_changed_default_refuses_the_resume_naming_it(tmp_path, monkeypatch):
     assert "hyperparameters.ppo.gamma: stored 0.9, now 0.5" in message
     assert "default changed" in message
     assert RunDir(run).read_json(JOB_FILE) == before  # nothing stored was touched
+
+
+def _tracked(job, uri: str | None):
+    tracking = None if uri is None else {"logger": "mlflow", "uri": uri}
+    return job.model_validate({**job.model_dump(by_alias=True), "tracking": tracking})
+
+
+def test_a_run_resumes_logging_elsewhere_and_a_changed_setting_is_still_refused(tmp_path):
+    """Where a run logs is not what it trains: the tracking section is out of the hash."""
+    job = load_job(JOBS / "demo-toy.yaml")
+    run = str(tmp_path / "run")
+    assert not _start(run, _tracked(job, "sqlite:///a.db"))
+    assert _start(run, job) and _start(run, _tracked(job, "sqlite:///b.db"))
+    assert settings_hash(job) == settings_hash(_tracked(job, "sqlite:///a.db"))
+    changed = job.model_copy(update={"training": job.training.model_copy(update={"seed": 7})})
+    with pytest.raises(ConfigError, match="--run-dir"):
+        _start(run, _tracked(changed, "sqlite:///a.db"))
+
+
+def test_a_run_started_when_tracking_was_hashed_resumes_with_its_section(tmp_path):
+    """Runs started before tracking left the hash hold one that covers it: they resume with
+    the same section, and not with another."""
+    job = _tracked(load_job(JOBS / "demo-toy.yaml"), "sqlite:///a.db")
+    run = str(tmp_path / "run")
+    _start(run, job)
+    stored = RunDir(run).read_json(JOB_FILE)
+    legacy = settings_hash(job, exclude=TRACKING_HASHED)
+    assert legacy != stored["config_hash"]
+    RunDir(run).write_json(JOB_FILE, {**stored, "config_hash": legacy})
+    assert _start(run, job)
+    with pytest.raises(ConfigError, match="config hash"):
+        _start(run, _tracked(job, "sqlite:///b.db"))
 
 
 def test_first_difference_names_the_path():

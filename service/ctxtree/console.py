@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import sys
 from collections.abc import Callable, Iterator
 
@@ -55,6 +56,11 @@ class _Stderr(logging.StreamHandler):
         if _Stderr.shown:
             sys.stderr.write(f"\x1b[{_Stderr.shown}F\x1b[J")  # up to the block's start, clear
             _Stderr.shown = 0
+
+
+def shown_return(value: float) -> str:
+    """A return for a progress line, 9 wide; ``-`` where no episode ended (NaN)."""
+    return f"{value:9.2f}" if math.isfinite(value) else "        -"
 
 
 def configure(level: int = logging.INFO) -> None:

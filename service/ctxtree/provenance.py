@@ -38,8 +38,12 @@ PACKAGES = (
     "pydantic",
 )
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-NOT_HASHED = {"training": {"resources"}}
-"""Job fields that say where a run trains, not what: a run resumes with other values."""
+NOT_HASHED: dict[str, Any] = {"training": {"resources"}, "tracking": True}
+"""Job fields that say where a run trains or logs, not what it trains: a run resumes with
+other values (on a bigger machine, or logging elsewhere)."""
+TRACKING_HASHED: dict[str, Any] = {"training": {"resources"}}
+"""What the hash left out before 2026-12-25: runs started with a ``tracking`` section then
+hold a hash of it, and still resume with the same section (:func:`accepted_hashes`)."""
 
 
 def algorithms_of(job: JobConfig) -> list[str]:
@@ -84,11 +88,18 @@ def resolved_lines(resolved: dict) -> list[str]:
     return lines
 
 
-def settings_hash(job: JobConfig) -> str:
-    """The hash a run directory binds to: the job as written and its resolved settings."""
-    written = job.model_dump(mode="json", exclude_none=True, exclude=NOT_HASHED)
+def settings_hash(job: JobConfig, *, exclude: dict[str, Any] = NOT_HASHED) -> str:
+    """The hash a run directory binds to: the job as written (but ``exclude``) and its
+    resolved settings."""
+    written = job.model_dump(mode="json", exclude_none=True, exclude=exclude)
     blob = json.dumps({"job": written, "resolved": resolved_settings(job)}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def accepted_hashes(job: JobConfig) -> set[str]:
+    """The config hashes a run of ``job`` may hold: today's, and the one that also covered
+    the ``tracking`` section (runs started before it left the hash)."""
+    return {settings_hash(job), settings_hash(job, exclude=TRACKING_HASHED)}
 
 
 def first_difference(stored: Any, current: Any, path: str = "") -> str | None:

@@ -28,7 +28,13 @@ import pyarrow.parquet as pq
 
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.parquet_reads import read_parquet
-from ctxtree.provenance import environment, first_difference, resolved_settings, settings_hash
+from ctxtree.provenance import (
+    accepted_hashes,
+    environment,
+    first_difference,
+    resolved_settings,
+    settings_hash,
+)
 from ctxtree.storage_errors import retrying, storage_unavailable
 
 SCHEMA_VERSION = "1"
@@ -267,7 +273,7 @@ class RunDir:
                 )
             return False
         stored = self.read_json(JOB_FILE)
-        if stored.get("config_hash") != settings_hash(job):
+        if stored.get("config_hash") not in accepted_hashes(job):
             raise ConfigError("--run-dir", self.uri, _binding_mismatch(stored, job))
         return True
 

@@ -19,7 +19,10 @@ PACKAGES: dict[str, str] = {"mlflow": "mlflow", "wandb": "wandb"}
 
 
 class TrackingConfig(StrictSection):
-    """Log every trial to an experiment tracker through Tune's logger callback."""
+    """Log every trial to an experiment tracker through Tune's logger callback.
+
+    Where a run logs, not what it trains: not part of a run's config hash, so a run resumes
+    with another tracker or none."""
 
     logger: Logger
     """mlflow (Tune's ``MLflowLoggerCallback``) or wandb (``WandbLoggerCallback``); the

@@ -8,7 +8,6 @@ Writes, under the output directory: ``checkpoint/`` (RLlib Algorithm checkpoint)
 from __future__ import annotations
 
 import json
-import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import pyarrow as pa
 from ctxtree.config import ConfigError, JobConfig
 from ctxtree.config.training import Algorithm as AlgorithmName
 from ctxtree.config.training import Architecture
+from ctxtree.console import shown_return
 from ctxtree.envs import env_config, make_env
 from ctxtree.envs.contexts import ContextSet, sample_contexts
 from ctxtree.ray_session import start_ray
@@ -81,11 +81,9 @@ class TrainSummary:
 
 
 def _progress(row: dict[str, float], *, final: bool) -> None:
-    ret = row["return_mean"]
-    shown = f"{ret:9.2f}" if math.isfinite(ret) else "        -"
     print(
         f"  iter {int(row['iteration']):4d}  env steps {int(row['env_steps']):8d}  "
-        f"return {shown}  {row['wall_s']:7.1f} s",
+        f"return {shown_return(row['return_mean'])}  {row['wall_s']:7.1f} s",
         file=sys.stderr,
         flush=True,
     )

@@ -55,7 +55,7 @@ def bar_line(p: NodeProgress) -> str:
     """``0.1  [#########-----]  40,000 / 100,000 env steps  return -812.30  ETA 0:42``."""
     share = min(1.0, p.env_steps / p.budget) if p.budget > 0 else 0.0
     filled = round(share * BAR)
-    ret = f"{p.return_mean:9.2f}" if math.isfinite(p.return_mean) else "        -"
+    ret = console.shown_return(p.return_mean)
     return (
         f"  {p.node_id:<10} [{'#' * filled}{'-' * (BAR - filled)}] "
         f"{p.env_steps:>9,} / {p.budget:<9,} env steps  return {ret}  ETA {_clock(p.eta_s())}"

@@ -6,7 +6,7 @@ from typing import Any
 
 from ray.tune import Callback
 
-from ctxtree.console import log
+from ctxtree.console import log, shown_return
 
 
 class TrialProgress(Callback):
@@ -20,7 +20,7 @@ class TrialProgress(Callback):
         ret = result.get("return_mean", float("nan"))
         log(
             f"  node {result.get('node_id')}: {int(result.get('env_steps', 0))} env steps, "
-            f"return {ret:.2f}"
+            f"return {shown_return(ret).strip()}"
         )
 
     def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
