@@ -38,12 +38,12 @@ PACKAGES = (
     "pydantic",
 )
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-NOT_HASHED: dict[str, Any] = {"training": {"resources"}, "tracking": True}
-"""Job fields that say where a run trains or logs, not what it trains: a run resumes with
-other values (on a bigger machine, or logging elsewhere)."""
 TRACKING_HASHED: dict[str, Any] = {"training": {"resources"}}
 """What the hash left out before 2026-12-25: runs started with a ``tracking`` section then
 hold a hash of it, and still resume with the same section (:func:`accepted_hashes`)."""
+NOT_HASHED: dict[str, Any] = {**TRACKING_HASHED, "tracking": True}
+"""Job fields that say where a run trains or logs, not what it trains: a run resumes with
+other values (on a bigger machine, or logging elsewhere)."""
 
 
 def algorithms_of(job: JobConfig) -> list[str]:
